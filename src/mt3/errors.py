@@ -1,0 +1,86 @@
+"""Every error mt3 raises on bad input. Messages say what was wrong and what to do."""
+from __future__ import annotations
+
+
+class MT3Error(Exception):
+    """Base class of all mt3 errors."""
+
+
+class InvalidDemo(MT3Error, ValueError):
+    """A demonstration failed validation; `field` names the offending field."""
+
+    def __init__(self, field: str, problem: str):
+        self.field = field
+        self.problem = problem
+        super().__init__(f"invalid demo field {field!r}: {problem}")
+
+
+class InvalidPointCloud(MT3Error, ValueError):
+    """A point cloud is empty, has NaN/inf, or the wrong shape."""
+
+
+class StoreError(MT3Error):
+    """A DemoStore cannot be opened, read or written; the message has the path and the cause."""
+
+
+class StoreVersionError(StoreError):
+    """A DemoStore was written by a newer or unknown schema version."""
+
+
+class DemoNotFound(StoreError, KeyError):
+    """No demo with the requested id is in the store."""
+
+
+class UnknownSkillError(MT3Error, LookupError):
+    """A command matches no known micro skill; `suggestions` lists the closest ones."""
+
+    def __init__(self, command: str, suggestions: list[str] | tuple[str, ...] = ()):
+        self.command = command
+        self.suggestions = list(suggestions)
+        hint = f" Closest known skills: {', '.join(self.suggestions)}." if self.suggestions else ""
+        super().__init__(f"no known micro skill matches {command!r}.{hint}")
+
+
+class RetrievalFailed(MT3Error):
+    """Retrieval found no usable demonstration (for example no demo of the skill)."""
+
+
+class SegmentationFailed(MT3Error):
+    """The target object could not be segmented in the observation."""
+
+
+class RegistrationFailed(MT3Error):
+    """Pose estimation is not confident enough to move the robot on it."""
+
+    def __init__(self, message: str, fitness: float | None = None, inlier_rmse: float | None = None):
+        self.fitness = fitness
+        self.inlier_rmse = inlier_rmse
+        super().__init__(message)
+
+
+class PlanningFailed(MT3Error):
+    """No collision-free motion to the goal was found; the robot did not move."""
+
+
+class IKFailed(PlanningFailed):
+    """Inverse kinematics found no joint configuration for the goal pose."""
+
+
+class SimError(MT3Error):
+    """The simulator could not build or run the requested scene or task."""
+
+
+class UnknownTask(SimError, LookupError):
+    """A task, micro skill or object category name is not registered."""
+
+
+class DemoRejected(SimError):
+    """A scripted demonstration failed its own success check and was not kept."""
+
+
+class ModelError(MT3Error):
+    """A learned model could not be loaded or saved (missing file, wrong config)."""
+
+
+class ConfigError(MT3Error, ValueError):
+    """A configuration value is invalid."""

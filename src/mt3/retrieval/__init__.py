@@ -1,0 +1,1 @@
+"""mt3.retrieval."""
