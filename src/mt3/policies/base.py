@@ -1,0 +1,114 @@
+"""The one interface every method implements: `Policy.reset(obs, command) -> Plan`, then `act(obs) -> Action`.
+
+A method from the paper is an alignment phase followed by an interaction phase; each phase is either
+retrieval-based (Ret) or behavioural cloning (BC). `PhasedPolicy` composes the two, so MT3 (Ret-Ret),
+Ret-BC, BC-Ret and BC-BC share one rollout loop; MT-ACT+ implements `Policy` directly.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any, Literal, Protocol, runtime_checkable
+
+import numpy as np
+
+from mt3.robot.protocol import Observation
+
+ActionMode = Literal["plan", "servo"]
+
+
+@dataclass
+class Action:
+    """One policy output.
+
+    T_world_ee: (4, 4) target pose. gripper: 0 open .. 1 closed.
+    mode: "plan" = reach the pose with `Robot.plan_to` (collision-free motion planning);
+    "servo" = track it for one control period with `Robot.servo`.
+    done: the policy signals the task is complete (after this action, if any motion).
+    """
+
+    T_world_ee: np.ndarray
+    gripper: float
+    mode: ActionMode = "servo"
+    done: bool = False
+
+
+@dataclass
+class Plan:
+    """Everything needed to explain a decision (filled by the phases as they run)."""
+
+    method: str
+    command: str
+    skill: str = ""
+    object_name: str = ""
+    demo_id: str | None = None
+    score: float | None = None
+    topk: list[tuple[str, float]] = field(default_factory=list)
+    T_delta: np.ndarray | None = None
+    fitness: float | None = None
+    inlier_rmse: float | None = None
+    T_world_ee_align: np.ndarray | None = None
+    points_live_world: np.ndarray | None = None
+    timings: dict[str, float] = field(default_factory=dict)
+    extras: dict[str, Any] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-serialisable summary (arrays as nested lists; the live cloud is omitted)."""
+        out = asdict(self)
+        out.pop("points_live_world")
+        for key, value in list(out.items()):
+            if isinstance(value, np.ndarray):
+                out[key] = value.tolist()
+        out["topk"] = [[i, float(s)] for i, s in self.topk]
+        return out
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """A manipulation policy: one `reset` per episode, then `act` once per control step."""
+
+    name: str
+
+    def reset(self, observation: Observation, command: str) -> Plan: ...
+
+    def act(self, observation: Observation) -> Action: ...
+
+
+class Phase(Protocol):
+    """One phase (alignment or interaction). `act` returns None when the phase has finished."""
+
+    def reset(self, observation: Observation, command: str, plan: Plan) -> None: ...
+
+    def act(self, observation: Observation) -> Action | None: ...
+
+
+class PhasedPolicy:
+    """Alignment phase, then interaction phase, sharing one `Plan` (e.g. the retrieved demo)."""
+
+    def __init__(self, name: str, alignment: Phase, interaction: Phase):
+        self.name = name
+        self.alignment = alignment
+        self.interaction = interaction
+        self._plan: Plan | None = None
+        self._command = ""
+        self._in_interaction = False
+
+    def reset(self, observation: Observation, command: str) -> Plan:
+        self._plan = Plan(method=self.name, command=command)
+        self._command = command
+        self._in_interaction = False
+        self.alignment.reset(observation, command, self._plan)
+        return self._plan
+
+    def act(self, observation: Observation) -> Action:
+        if self._plan is None:
+            raise RuntimeError(f"{self.name}: call reset(observation, command) before act()")
+        if not self._in_interaction:
+            action = self.alignment.act(observation)
+            if action is not None:
+                return action
+            self._in_interaction = True
+            self.interaction.reset(observation, self._command, self._plan)
+        action = self.interaction.act(observation)
+        if action is None:  # interaction finished without an explicit terminal action
+            return Action(observation.T_world_ee, observation.gripper, "servo", done=True)
+        return action
