@@ -84,3 +84,7 @@ class ModelError(MT3Error):
 
 class ConfigError(MT3Error, ValueError):
     """A configuration value is invalid."""
+
+
+class InvalidTransform(MT3Error, ValueError):
+    """A rotation, quaternion or rigid transform is malformed (wrong shape, NaN, not orthonormal)."""
