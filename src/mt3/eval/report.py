@@ -1,0 +1,173 @@
+"""Turn episode records into `results.json`, `report.md` and a success-by-macro-skill plot.
+
+An episode record is a flat dict with at least: method, task, skill, macro, split ("seen"|"unseen"),
+success (bool), failure (stage or None), timings {decision_s, planning_s, motion_s, episode_s}.
+"""
+from __future__ import annotations
+
+import json
+from collections import Counter
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from mt3.eval.attribution import STAGES
+from mt3.eval.stats import Proportion, two_proportion_z_test, wilson_interval
+
+
+def proportion(records: Iterable[dict[str, Any]]) -> Proportion:
+    records = list(records)
+    return wilson_interval(sum(bool(r["success"]) for r in records), len(records))
+
+
+def _methods(records: list[dict[str, Any]]) -> list[str]:
+    return list(dict.fromkeys(r["method"] for r in records))
+
+
+def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per method: overall / seen / unseen / per-macro success with Wilson CIs, failures, timings."""
+    out: dict[str, Any] = {}
+    for method in _methods(records):
+        mine = [r for r in records if r["method"] == method]
+        timing = {
+            key: _quantiles([r["timings"][key] for r in mine if key in r["timings"]])
+            for key in ("decision_s", "planning_s", "motion_s", "episode_s")
+        }
+        out[method] = {
+            "overall": proportion(mine).__dict__,
+            "seen": proportion(r for r in mine if r["split"] == "seen").__dict__,
+            "unseen": proportion(r for r in mine if r["split"] == "unseen").__dict__,
+            "macro": {m: proportion(r for r in mine if r["macro"] == m).__dict__ for m in _macros(mine)},
+            "failures": dict(Counter(r["failure"] for r in mine if not r["success"])),
+            "timings": timing,
+        }
+    return out
+
+
+def _macros(records: list[dict[str, Any]]) -> list[str]:
+    return sorted({r["macro"] for r in records})
+
+
+def _quantiles(values: list[float]) -> dict[str, float] | None:
+    if not values:
+        return None
+    v = np.asarray(values, dtype=float)
+    return {"median": float(np.median(v)), "p90": float(np.quantile(v, 0.9)), "mean": float(v.mean())}
+
+
+def _fmt(p: dict[str, Any]) -> str:
+    return str(Proportion(**p))
+
+
+def _ms(q: dict[str, float] | None) -> str:
+    return "n/a" if q is None else f"{1000 * q['median']:.0f} / {1000 * q['p90']:.0f}"
+
+
+def render_markdown(records: list[dict[str, Any]], config: dict[str, Any]) -> str:
+    summary = summarise(records)
+    methods = list(summary)
+    lines = [
+        f"# mt3 benchmark: {config.get('name', '')}",
+        "",
+        f"Methods: {', '.join(methods)}. Episodes: {len(records)}. "
+        f"Suite: {json.dumps(config.get('suite', {}))}.",
+        "",
+        "Success rates are percentages with 95% Wilson intervals and (successes/episodes).",
+        "",
+        "## Success",
+        "",
+        "| method | overall | seen instances | unseen instances |",
+        "|---|---|---|---|",
+    ]
+    for m in methods:
+        s = summary[m]
+        lines.append(f"| {m} | {_fmt(s['overall'])} | {_fmt(s['seen'])} | {_fmt(s['unseen'])} |")
+    lines += ["", "## Success by macro skill", "", "| macro skill | " + " | ".join(methods) + " |",
+              "|---|" + "---|" * len(methods)]
+    for macro in _macros(records):
+        cells = [_fmt(summary[m]["macro"][macro]) if macro in summary[m]["macro"] else "n/a" for m in methods]
+        lines.append(f"| {macro} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "## Failure attribution",
+        "",
+        "Each failed episode is classed by the first stage that went wrong, against simulator ground "
+        "truth: **retrieval** (wrong micro skill or object category retrieved, or no demo), "
+        "**segmentation**, **pose estimation** (alignment pose off the true transferred pose, or the "
+        "estimator refused to move), **planning** (no collision-free motion) or **execution** "
+        "(everything upstream was right, yet the interaction failed).",
+        "",
+        "| method | " + " | ".join(STAGES) + " |",
+        "|---|" + "---|" * len(STAGES),
+    ]
+    for m in methods:
+        f = summary[m]["failures"]
+        lines.append(f"| {m} | " + " | ".join(str(f.get(s, 0)) for s in STAGES) + " |")
+    lines += ["", "## Timings (median / p90, ms)", "",
+              "| method | decision | planning | motion | episode |", "|---|---|---|---|---|"]
+    for m in methods:
+        t = summary[m]["timings"]
+        lines.append(f"| {m} | {_ms(t['decision_s'])} | {_ms(t['planning_s'])} | {_ms(t['motion_s'])} | {_ms(t['episode_s'])} |")
+    if len(methods) > 1:
+        ref = methods[0]
+        lines += ["", f"## Comparison against {ref} (two-proportion z-test, overall)", "",
+                  "| method | difference | z | p |", "|---|---|---|---|"]
+        r = summary[ref]["overall"]
+        for m in methods[1:]:
+            o = summary[m]["overall"]
+            z, p = two_proportion_z_test(o["successes"], o["n"], r["successes"], r["n"])
+            diff = 100 * (o["successes"] / max(o["n"], 1) - r["successes"] / max(r["n"], 1))
+            lines.append(f"| {m} | {diff:+.1f} pts | {z:.2f} | {p:.3g} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_by_macro(records: list[dict[str, Any]], path: Path) -> None:
+    """Grouped bar chart of success per macro skill, one bar per method, Wilson error bars."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    summary = summarise(records)
+    methods, macros = list(summary), _macros(records) + ["overall"]
+    width = 0.8 / len(methods)
+    fig, ax = plt.subplots(figsize=(max(6, 1.2 * len(macros) * max(1, len(methods) / 2)), 4))
+    for i, m in enumerate(methods):
+        props = [summary[m]["overall"] if k == "overall" else summary[m]["macro"].get(k) for k in macros]
+        rates = [100 * p["successes"] / p["n"] if p and p["n"] else 0 for p in props]
+        lo = [r - 100 * p["low"] if p and p["n"] else 0 for r, p in zip(rates, props)]
+        hi = [100 * p["high"] - r if p and p["n"] else 0 for r, p in zip(rates, props)]
+        x = np.arange(len(macros)) + (i - (len(methods) - 1) / 2) * width
+        ax.bar(x, rates, width, yerr=[lo, hi], capsize=3, label=m)
+    ax.set_xticks(np.arange(len(macros)), macros, rotation=30, ha="right")
+    ax.set_ylabel("success (%)")
+    ax.set_ylim(0, 105)
+    ax.set_title("Success by macro skill (95% Wilson intervals)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write_report(run_dir: Path, records: list[dict[str, Any]], config: dict[str, Any]) -> dict[str, Path]:
+    """Write results.json, report.md and success_by_macro.png into `run_dir`; return their paths."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    paths = {
+        "results": run_dir / "results.json",
+        "report": run_dir / "report.md",
+        "plot": run_dir / "success_by_macro.png",
+    }
+    payload = {"config": config, "summary": summarise(records), "episodes": records}
+    paths["results"].write_text(json.dumps(payload, indent=1, default=_json_default))
+    paths["report"].write_text(render_markdown(records, config))
+    plot_by_macro(records, paths["plot"])
+    return paths
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        return value.item()
+    raise TypeError(f"cannot serialise {type(value).__name__}")
