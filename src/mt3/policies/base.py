@@ -67,6 +67,7 @@ class Policy(Protocol):
     """A manipulation policy: one `reset` per episode, then `act` once per control step."""
 
     name: str
+    closed_loop: bool  # needs a fresh image every step (False: only the EE pose after reset)
 
     def reset(self, observation: Observation, command: str) -> Plan: ...
 
@@ -82,10 +83,15 @@ class Phase(Protocol):
 
 
 class PhasedPolicy:
-    """Alignment phase, then interaction phase, sharing one `Plan` (e.g. the retrieved demo)."""
+    """Alignment phase, then interaction phase, sharing one `Plan` (e.g. the retrieved demo).
 
-    def __init__(self, name: str, alignment: Phase, interaction: Phase):
+    closed_loop: whether `act` needs a fresh camera image every step (BC phases do); an open-loop
+    policy such as MT3 only reads the EE pose after `reset`, so rollouts skip rendering.
+    """
+
+    def __init__(self, name: str, alignment: Phase, interaction: Phase, closed_loop: bool = True):
         self.name = name
+        self.closed_loop = closed_loop
         self.alignment = alignment
         self.interaction = interaction
         self._plan: Plan | None = None
