@@ -1,0 +1,138 @@
+"""Shared machinery for procedural object categories.
+
+Every category is a `Category` entry: a parameter sampler (seed + instance index ->
+frozen params dataclass) and a builder that adds geoms/joints into an MjSpec body.
+Object frame: origin on the table surface under the object, z up; articulated
+objects face +x (their front: drawer front, button panel) so a task can turn the
+front toward the robot.
+"""
+from __future__ import annotations
+
+import zlib
+from dataclasses import asdict, dataclass, field
+from typing import Any, Callable
+
+import mujoco
+import numpy as np
+
+from mt3.errors import UnknownTask
+
+UNSEEN_EVERY = 5  # instance index i is "unseen" when i % UNSEEN_EVERY == UNSEEN_EVERY - 1
+
+BOX = mujoco.mjtGeom.mjGEOM_BOX
+CYLINDER = mujoco.mjtGeom.mjGEOM_CYLINDER
+CAPSULE = mujoco.mjtGeom.mjGEOM_CAPSULE
+SPHERE = mujoco.mjtGeom.mjGEOM_SPHERE
+SLIDE = mujoco.mjtJoint.mjJNT_SLIDE
+HINGE = mujoco.mjtJoint.mjJNT_HINGE
+
+
+def instance_rng(category: str, index: int, seed: int = 0) -> np.random.Generator:
+    """Deterministic generator for one instance: depends only on (seed, category, index)."""
+    return np.random.default_rng([int(seed), zlib.crc32(category.encode()), int(index)])
+
+
+def split_of(index: int) -> str:
+    """'seen' or 'unseen' for an instance index (every fifth instance is unseen)."""
+    return "unseen" if index % UNSEEN_EVERY == UNSEEN_EVERY - 1 else "seen"
+
+
+def sample_rgba(rng: np.random.Generator, lo: float = 0.15, hi: float = 0.95) -> tuple[float, float, float, float]:
+    """A saturated random colour (HSV with high saturation), alpha 1."""
+    import colorsys
+
+    h = float(rng.uniform(0.0, 1.0))
+    s = float(rng.uniform(0.55, 0.95))
+    v = float(rng.uniform(max(lo, 0.45), hi))
+    r, g, b = colorsys.hsv_to_rgb(h, s, v)
+    return (r, g, b, 1.0)
+
+
+def add_geom(body: mujoco.MjsBody, name: str | None, gtype: Any, size, pos=(0, 0, 0), rgba=(0.6, 0.6, 0.6, 1),
+             quat=None, mass: float | None = None, **kw) -> mujoco.MjsGeom:
+    """Add one primitive geom; `size` follows MuJoCo (box half-sizes, cylinder (r, half-h))."""
+    g = body.add_geom()
+    if name:
+        g.name = name
+    g.type = gtype
+    sz = list(size) + [0.0] * (3 - len(size))
+    g.size = np.asarray(sz, dtype=float)
+    g.pos = np.asarray(pos, dtype=float)
+    g.rgba = np.asarray(rgba, dtype=float)
+    if quat is not None:
+        g.quat = np.asarray(quat, dtype=float)
+    if mass is not None:
+        g.mass = float(mass)
+    for key, value in kw.items():
+        setattr(g, key, np.asarray(value, dtype=float) if isinstance(value, (tuple, list)) else value)
+    return g
+
+
+def quat_z(angle: float) -> np.ndarray:
+    """wxyz quaternion of a rotation by `angle` about z."""
+    return np.array([np.cos(angle / 2), 0.0, 0.0, np.sin(angle / 2)])
+
+
+def quat_y(angle: float) -> np.ndarray:
+    """wxyz quaternion of a rotation by `angle` about y."""
+    return np.array([np.cos(angle / 2), 0.0, np.sin(angle / 2), 0.0])
+
+
+@dataclass(frozen=True)
+class Category:
+    """A registered object category.
+
+    sample(rng) -> params (frozen dataclass with a `footprint_radius` property, metres);
+    build(body, prefix, params) fills an MjSpec body (body frame == object frame).
+    free: movable (freejoint) or welded to the table. faces_robot: the +x front must be
+    turned toward the robot base when placing. joints: joint name suffixes it creates.
+    """
+
+    name: str
+    sample: Callable[[np.random.Generator], Any]
+    build: Callable[[mujoco.MjsBody, str, Any], None]
+    free: bool = True
+    faces_robot: bool = False
+    n_instances: int = 5
+
+
+@dataclass(frozen=True)
+class ObjectInstance:
+    """One procedural instance: category + index + sampled params (object frame)."""
+
+    category: str
+    index: int
+    seed: int
+    params: Any
+    split: str = field(default="seen")
+
+    @property
+    def id(self) -> str:
+        return f"{self.category}-{self.index:02d}"
+
+    @property
+    def footprint_radius(self) -> float:
+        return float(self.params.footprint_radius)
+
+    def builder(self) -> Callable[[mujoco.MjsBody, str], None]:
+        """A `SceneObject.build` callable for this instance."""
+        from mt3.sim.objects import builder_for
+
+        build = builder_for(self.category)
+        params = self.params
+        return lambda body, prefix: build(body, prefix, params)
+
+    def to_dict(self) -> dict:
+        return {"category": self.category, "index": self.index, "seed": self.seed, "split": self.split,
+                "id": self.id, "params": asdict(self.params)}
+
+
+def lookup(registry: dict, name: str, what: str):
+    """registry[name] or UnknownTask listing the close names."""
+    if name in registry:
+        return registry[name]
+    import difflib
+
+    close = difflib.get_close_matches(name, list(registry), n=3, cutoff=0.3)
+    hint = f" Did you mean: {', '.join(close)}?" if close else f" Known: {', '.join(sorted(registry))}."
+    raise UnknownTask(f"unknown {what} {name!r}.{hint}")
