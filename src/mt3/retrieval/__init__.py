@@ -1,1 +1,1 @@
-"""mt3.retrieval."""
+"""mt3.retrieval: language-to-skill matching and hierarchical (skill, then geometry) retrieval."""

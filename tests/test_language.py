@@ -1,0 +1,146 @@
+"""Language retrieval: template parsing, exact lookup, guarded semantic fallback (MiniLM)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mt3.errors import ConfigError, UnknownSkillError
+from mt3.retrieval import text_embedding
+from mt3.retrieval.language import SkillMatcher, describe, normalise, parse_command
+
+PLACE = "place object on/in/next to another object"
+
+
+@pytest.mark.parametrize(
+    "command, macro, skill, objects",
+    [
+        ("Please open the drawer!", "open object", "open drawer", ["drawer"]),
+        ("close the drawer.", "close object", "close drawer", ["drawer"]),
+        ("Could you pick up the mug?", "pick up object", "pick up mug", ["mug"]),
+        ("pick the mug up", "pick up object", "pick up mug", ["mug"]),
+        ("place the mug in the bowl", PLACE, "place mug in bowl", ["mug", "bowl"]),
+        ("put the mug into the bowl", PLACE, "place mug in bowl", ["mug", "bowl"]),
+        ("place the plate on the coaster", PLACE, "place plate on coaster", ["plate", "coaster"]),
+        ("place shoe next to shoe", PLACE, "place shoe next to shoe", ["shoe", "shoe"]),
+        ("insert the peg into the hole", "insert object into another object", "insert peg into hole", ["peg", "hole"]),
+        ("pour from the coffee press into the mug", "pour from container into another container",
+         "pour from coffee press into mug", ["coffee press", "mug"]),
+        ("remove the trash bag from the bin", "remove object from another object", "remove trash bag from bin",
+         ["trash bag", "bin"]),
+        ("take the bowl out of the microwave", "remove object from another object", "remove bowl from microwave",
+         ["bowl", "microwave"]),
+        ("stir the spoon in the mug", "stir in container", "stir spoon in mug", ["spoon", "mug"]),
+        ("wipe the window with a towel", "wipe object with another object", "wipe window with towel",
+         ["window", "towel"]),
+        ("press the button", "press object", "press button", ["button"]),
+        ("push the tray", "push object", "push tray", ["tray"]),
+        ("turn the lamp on", "turn on device", "turn on lamp", ["lamp"]),
+        ("switch off the lamp", "turn off device", "turn off lamp", ["lamp"]),
+        ("lift the box", "pick up object", "pick up box", ["box"]),
+        ("hang the mug on the hanger", "hang object on another object", "hang mug on hanger", ["mug", "hanger"]),
+        ("stack the cup on the plate", "stack objects", "stack cup on plate", ["cup", "plate"]),
+        ("stack bowls", "stack objects", "stack bowls", ["bowls"]),
+        ("scoop egg from pan", "scoop from container", "scoop egg from pan", ["egg", "pan"]),
+        ("unzip the case", "unzip object", "unzip case", ["case"]),
+        ("zip the case", "zip object", "zip case", ["case"]),
+        ("place kettle on left-stove", PLACE, "place kettle on left-stove", ["kettle", "left-stove"]),
+    ],
+)
+def test_templates(command: str, macro: str, skill: str, objects: list[str]) -> None:
+    parsed = parse_command(command)
+    assert (parsed.macro, parsed.skill, parsed.objects) == (macro, skill, objects)
+
+
+def test_normalise_and_describe() -> None:
+    assert normalise("  Could you PLEASE open the Drawer?! ") == "open drawer"
+    assert describe("place mug in bowl") == "place the mug in the bowl"
+    assert describe("open drawer") == "open the drawer"
+
+
+def test_no_template_raises() -> None:
+    with pytest.raises(UnknownSkillError):
+        parse_command("bake a cake")
+
+
+def test_paper_skill_names_are_fixed_points() -> None:
+    """Every canonical skill name in the paper's seen task list parses to itself."""
+    from pathlib import Path
+
+    csv = Path("/work/shared/paper/seen_tasks.csv")
+    if not csv.exists():
+        pytest.skip("paper task list not available")
+    skills = {line.split(",")[-2] for line in csv.read_text().splitlines()[1:] if line.count(",") >= 2}
+    assert len(skills) > 100
+    mismatched = {s: parse_command(s).skill for s in skills if parse_command(s).skill != s}
+    assert not mismatched
+
+
+SKILLS = ["open drawer", "close drawer", "pick up mug", "place mug in bowl", "insert peg into hole", "press button"]
+
+
+def test_template_match_does_not_load_model(monkeypatch: pytest.MonkeyPatch) -> None:
+    def fail() -> None:
+        raise AssertionError("the text model must not load for template matches")
+
+    monkeypatch.setattr(text_embedding, "_load_model", fail)
+    matcher = SkillMatcher(SKILLS)
+    m = matcher.match("Open the drawer, please")
+    assert (m.skill, m.method, m.score) == ("open drawer", "template", 1.0)
+    assert matcher.match("put the mug into the bowl").skill == "place mug in bowl"
+
+
+def test_bad_config_raises() -> None:
+    with pytest.raises(ConfigError):
+        SkillMatcher(SKILLS, threshold=1.5)
+
+
+@pytest.fixture(scope="module")
+def matcher() -> SkillMatcher:
+    return SkillMatcher(SKILLS)  # loads MiniLM once, on the first semantic query
+
+
+def test_embedder_unit_norm_and_cached(matcher: SkillMatcher) -> None:
+    emb = text_embedding.TextEmbedder()
+    v = emb.embed(["open the drawer", "open the drawer", "press the button"])
+    assert v.shape == (3, 384) and v.dtype == np.float32
+    np.testing.assert_allclose(np.linalg.norm(v, axis=1), 1.0, atol=1e-5)
+    np.testing.assert_array_equal(v[0], v[1])
+    assert float(v[0] @ v[2]) < 0.9
+
+
+@pytest.mark.parametrize(
+    "command, skill",
+    [("pull the drawer open", "open drawer"), ("hit the button", "press button"), ("put the peg in the hole", "insert peg into hole")],
+)
+def test_semantic_paraphrase(matcher: SkillMatcher, command: str, skill: str) -> None:
+    m = matcher.match(command)
+    assert m.skill == skill
+    assert m.method in ("semantic", "template")
+    assert m.score >= matcher.threshold
+
+
+def test_pull_drawer_open_is_semantic(matcher: SkillMatcher) -> None:
+    m = matcher.match("pull the drawer open")
+    assert m.method == "semantic" and m.skill == "open drawer"
+
+
+def test_unrelated_command_raises_with_suggestions(matcher: SkillMatcher) -> None:
+    with pytest.raises(UnknownSkillError) as info:
+        matcher.match("bake a chocolate cake")
+    assert len(info.value.suggestions) == 3
+    assert set(info.value.suggestions) <= set(SKILLS)
+
+
+def test_unknown_object_is_not_picked_silently(matcher: SkillMatcher) -> None:
+    with pytest.raises(UnknownSkillError) as info:
+        matcher.match("open the fridge")
+    assert info.value.suggestions[0] == "open drawer"
+
+
+def test_ambiguous_paraphrase_raises(matcher: SkillMatcher) -> None:
+    """'push the drawer closed' is close to both drawer skills: no margin, so no silent pick."""
+    ranked = dict(matcher.scores("push the drawer closed"))
+    if abs(ranked["close drawer"] - ranked["open drawer"]) >= matcher.margin:
+        pytest.skip("model separates these two; ambiguity case not exercised")
+    with pytest.raises(UnknownSkillError):
+        matcher.match("push the drawer closed")
