@@ -1,0 +1,92 @@
+"""Occupancy geometry encoder: PointNet++ -> unit-norm embedding -> implicit occupancy decoder.
+
+Inputs are world-frame clouds; the model subtracts a FIXED task-space ``origin`` (never the object
+centroid), so the embedding must encode where and how the object is posed, not only its shape. The
+decoder predicts occupancy of the full object at world-frame query points through Fourier features.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from mt3.errors import ModelError
+from mt3.perception.models.checkpoint import SavableModel
+from mt3.perception.models.pointnet2 import PointNet2Config, PointNet2Encoder, mlp
+
+
+def small_backbone() -> PointNet2Config:
+    """CPU-sized backbone used by the shipped models (512 points, two SA levels)."""
+    return PointNet2Config(n_points=512, sa_npoints=(128, 32), sa_radii=(0.03, 0.08),
+                           sa_nsamples=(16, 16), sa_mlps=((32, 32, 64), (64, 96, 128)), global_dim=256)
+
+
+@dataclass
+class OccupancyConfig:
+    """``origin`` (world, m) is subtracted from clouds and queries; ``extent`` (m) is the half size of
+    the task-space box the Fourier features resolve; ``n_freqs`` octaves of sin/cos per axis."""
+
+    backbone: PointNet2Config = field(default_factory=small_backbone)
+    embed_dim: int = 128
+    origin: tuple[float, float, float] = (0.5, 0.0, 0.0)
+    extent: float = 0.4
+    n_freqs: int = 6
+    decoder_widths: tuple[int, ...] = (256, 256, 128)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.backbone, dict):
+            self.backbone = PointNet2Config(**self.backbone)
+        self.origin = tuple(float(v) for v in self.origin)  # type: ignore[assignment]
+        self.decoder_widths = tuple(int(v) for v in self.decoder_widths)
+        if len(self.origin) != 3:
+            raise ModelError(f"OccupancyConfig.origin must have 3 values, got {self.origin}")
+        if self.embed_dim < 1 or self.n_freqs < 1 or self.extent <= 0 or not self.decoder_widths:
+            raise ModelError("OccupancyConfig: embed_dim, n_freqs >= 1, extent > 0 and at least one "
+                             "decoder width are required")
+
+
+def fourier_features(x: Tensor, n_freqs: int) -> Tensor:
+    """x (..., 3) in roughly [-1, 1] -> (..., 3 + 6 n_freqs): [x, sin(2^k pi x), cos(2^k pi x)]."""
+    freqs = (2.0 ** torch.arange(n_freqs, device=x.device, dtype=x.dtype)) * math.pi
+    ang = x.unsqueeze(-1) * freqs  # (...,3,F)
+    return torch.cat([x, ang.sin().flatten(-2), ang.cos().flatten(-2)], dim=-1)
+
+
+class OccupancyEncoder(SavableModel):
+    """``encode(points (B, N, 3) world)`` -> unit embeddings (B, D);
+    ``forward(points, queries (B, Q, 3) world)`` -> occupancy logits (B, Q)."""
+
+    kind = "occupancy_encoder"
+    config_cls = OccupancyConfig
+
+    def __init__(self, config: OccupancyConfig):
+        super().__init__()
+        self.config = config
+        self.backbone = PointNet2Encoder(config.backbone)
+        self.head = nn.Linear(config.backbone.global_dim, config.embed_dim)
+        self.register_buffer("origin", torch.tensor(config.origin, dtype=torch.float32), persistent=False)
+        in_dim = config.embed_dim + 3 + 6 * config.n_freqs
+        self.decoder = nn.Sequential(mlp((in_dim,) + config.decoder_widths),
+                                     nn.Linear(config.decoder_widths[-1], 1))
+
+    def encode(self, points: Tensor) -> Tensor:
+        """points (B, N, 3) world frame -> (B, embed_dim) unit-norm embeddings."""
+        feats = self.backbone(points - self.origin).global_feat
+        return F.normalize(self.head(feats), dim=-1)
+
+    def decode(self, embedding: Tensor, queries: Tensor) -> Tensor:
+        """embedding (B, D), queries (B, Q, 3) world frame -> occupancy logits (B, Q)."""
+        q = fourier_features((queries - self.origin) / self.config.extent, self.config.n_freqs)
+        z = embedding.unsqueeze(1).expand(-1, q.shape[1], -1) * math.sqrt(self.config.embed_dim)
+        return self.decoder(torch.cat([z, q], dim=-1)).squeeze(-1)
+
+    def forward(self, points: Tensor, queries: Tensor) -> Tensor:
+        return self.decode(self.encode(points), queries)
+
+
+def occupancy_loss(logits: Tensor, occupied: Tensor) -> Tensor:
+    """Binary cross entropy of logits (B, Q) against 0/1 targets (B, Q)."""
+    return F.binary_cross_entropy_with_logits(logits, occupied.to(logits.dtype))

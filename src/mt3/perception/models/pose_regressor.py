@@ -1,0 +1,141 @@
+"""4-DoF pose regressor: a pair network over demo and live clouds (shared PointNet++, fusion MLP).
+
+Each cloud is centred on its own centroid (world axes kept, so yaw stays observable). The net predicts
+the yaw of the live object relative to the demo object as bin logits plus a per-bin residual, and a
+translation residual ``r`` (m), so that ``p_live ≈ Rz(yaw) (p_demo - c_demo) + c_live + r``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from mt3.errors import ModelError
+from mt3.perception.models.checkpoint import SavableModel
+from mt3.perception.models.occupancy import small_backbone
+from mt3.perception.models.pointnet2 import PointNet2Config, PointNet2Encoder, mlp
+
+
+@dataclass
+class PoseRegressorConfig:
+    """``n_yaw_bins`` equal bins over [-pi, pi); ``fusion_widths`` of the pair MLP;
+    ``translation_scale`` (m) divides translation residuals in the loss."""
+
+    backbone: PointNet2Config = field(default_factory=small_backbone)
+    n_yaw_bins: int = 24
+    fusion_widths: tuple[int, ...] = (256, 128)
+    translation_scale: float = 0.02
+
+    def __post_init__(self) -> None:
+        if isinstance(self.backbone, dict):
+            self.backbone = PointNet2Config(**self.backbone)
+        self.fusion_widths = tuple(int(v) for v in self.fusion_widths)
+        if self.n_yaw_bins < 2 or not self.fusion_widths or self.translation_scale <= 0:
+            raise ModelError("PoseRegressorConfig: n_yaw_bins >= 2, at least one fusion width and "
+                             "translation_scale > 0 are required")
+
+    @property
+    def bin_width(self) -> float:
+        return 2.0 * math.pi / self.n_yaw_bins
+
+
+@dataclass
+class PoseOutput:
+    """Raw outputs: ``yaw_logits`` (B, K), ``yaw_residual`` (B, K) in bin widths (-0.5..0.5),
+    ``translation`` (B, 3) residual r in metres; ``centroid_demo`` / ``centroid_live`` (B, 3) world."""
+
+    yaw_logits: Tensor
+    yaw_residual: Tensor
+    translation: Tensor
+    centroid_demo: Tensor
+    centroid_live: Tensor
+
+
+def wrap_angle(a: Tensor) -> Tensor:
+    """Angles to [-pi, pi)."""
+    return torch.remainder(a + math.pi, 2.0 * math.pi) - math.pi
+
+
+class PoseRegressor(SavableModel):
+    """``forward(demo (B, N, 3), live (B, N, 3))`` world frame -> :class:`PoseOutput`;
+    ``hypotheses(demo, live, k)`` -> T_delta (B, k, 4, 4) float64 best first and their probabilities."""
+
+    kind = "pose_regressor"
+    config_cls = PoseRegressorConfig
+
+    def __init__(self, config: PoseRegressorConfig):
+        super().__init__()
+        self.config = config
+        self.backbone = PointNet2Encoder(config.backbone)
+        g = config.backbone.global_dim
+        self.fusion = mlp((3 * g,) + config.fusion_widths)
+        k = config.n_yaw_bins
+        self.out = nn.Linear(config.fusion_widths[-1], 2 * k + 3)
+
+    def forward(self, demo: Tensor, live: Tensor) -> PoseOutput:
+        if demo.shape != live.shape:
+            raise ModelError(f"PoseRegressor needs demo and live clouds of equal shape (B, N, 3), got "
+                             f"{tuple(demo.shape)} and {tuple(live.shape)}; resample both to n_points")
+        c_demo, c_live = demo.mean(1), live.mean(1)
+        both = torch.cat([demo - c_demo.unsqueeze(1), live - c_live.unsqueeze(1)], dim=0)
+        g_demo, g_live = self.backbone(both).global_feat.chunk(2, dim=0)
+        h = self.out(self.fusion(torch.cat([g_demo, g_live, g_live - g_demo], dim=-1)))
+        k = self.config.n_yaw_bins
+        return PoseOutput(yaw_logits=h[:, :k], yaw_residual=0.5 * torch.tanh(h[:, k:2 * k]),
+                          translation=h[:, 2 * k:] * self.config.translation_scale,
+                          centroid_demo=c_demo, centroid_live=c_live)
+
+    def bin_centres(self, device: torch.device | None = None) -> Tensor:
+        k = self.config.n_yaw_bins
+        return -math.pi + (torch.arange(k, device=device, dtype=torch.float32) + 0.5) * self.config.bin_width
+
+    def hypotheses(self, demo: Tensor, live: Tensor, k: int = 1) -> tuple[Tensor, Tensor]:
+        """Top-``k`` yaw hypotheses as T_delta (B, k, 4, 4) float64 mapping demo onto live (world
+        frame), with their bin probabilities (B, k)."""
+        out = self(demo, live)
+        probs = out.yaw_logits.softmax(-1)
+        top_p, top_i = probs.topk(min(k, self.config.n_yaw_bins), dim=-1)
+        res = torch.gather(out.yaw_residual, 1, top_i)
+        yaw = wrap_angle(self.bin_centres(demo.device)[top_i] + res * self.config.bin_width).double()
+        return compose_delta(yaw, out.centroid_demo.double(), out.centroid_live.double(),
+                             out.translation.double()), top_p
+
+
+def compose_delta(yaw: Tensor, c_demo: Tensor, c_live: Tensor, r: Tensor) -> Tensor:
+    """yaw (B, k), centroids / residual (B, 3) -> T (B, k, 4, 4) with p_live = Rz (p - c_demo) + c_live + r."""
+    b, k = yaw.shape
+    T = torch.zeros(b, k, 4, 4, dtype=yaw.dtype, device=yaw.device)
+    c, s = yaw.cos(), yaw.sin()
+    T[..., 0, 0], T[..., 0, 1], T[..., 1, 0], T[..., 1, 1] = c, -s, s, c
+    T[..., 2, 2] = 1.0
+    T[..., 3, 3] = 1.0
+    rot_c = torch.einsum("bkij,bj->bki", T[..., :3, :3], c_demo)
+    T[..., :3, 3] = (c_live + r).unsqueeze(1) - rot_c
+    return T
+
+
+def pose_targets(config: PoseRegressorConfig, yaw: Tensor) -> tuple[Tensor, Tensor]:
+    """True relative yaw (B,) -> (bin index (B,) long, residual (B,) in bin widths)."""
+    u = (wrap_angle(yaw) + math.pi) / config.bin_width
+    idx = u.floor().long().clamp_(0, config.n_yaw_bins - 1)
+    return idx, u - idx.to(u.dtype) - 0.5
+
+
+def pose_loss(config: PoseRegressorConfig, out: PoseOutput, yaw: Tensor, translation: Tensor) -> dict[str, Tensor]:
+    """Losses for true relative ``yaw`` (B,) and translation residual r (B, 3) m: yaw bin cross entropy,
+    smooth-L1 yaw residual on the true bin, smooth-L1 translation (in units of translation_scale)."""
+    idx, res = pose_targets(config, yaw)
+    ce = F.cross_entropy(out.yaw_logits, idx)
+    pred_res = torch.gather(out.yaw_residual, 1, idx.unsqueeze(1)).squeeze(1)
+    res_loss = F.smooth_l1_loss(pred_res, res.to(pred_res.dtype), beta=0.1)
+    t_loss = F.smooth_l1_loss(out.translation / config.translation_scale,
+                              translation.to(out.translation.dtype) / config.translation_scale)
+    return {"loss": ce + res_loss + t_loss, "yaw_ce": ce, "yaw_residual": res_loss, "translation": t_loss}
+
+
+def translation_residual(T_delta: Tensor, c_demo: Tensor, c_live: Tensor) -> Tensor:
+    """Ground-truth r (B, 3) of T_delta (B, 4, 4) given cloud centroids (B, 3): r = R c_demo + t - c_live."""
+    return torch.einsum("bij,bj->bi", T_delta[:, :3, :3], c_demo) + T_delta[:, :3, 3] - c_live

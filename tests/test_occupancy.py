@@ -1,0 +1,63 @@
+"""Occupancy encoder: unit-norm embeddings, pose sensitivity, overfitting one batch, round trip."""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from mt3.perception.models.occupancy import OccupancyConfig, OccupancyEncoder, occupancy_loss
+from mt3.perception.models.pointnet2 import PointNet2Config
+
+TINY = PointNet2Config(n_points=128, sa_npoints=(32, 8), sa_radii=(0.03, 0.08), sa_nsamples=(8, 8),
+                       sa_mlps=((16, 32), (32, 64)), global_dim=64)
+
+
+def box_batch(rng: np.random.Generator, centres: np.ndarray, half: np.ndarray, n: int = 128, q: int = 256):
+    """Surface points of axis-aligned boxes and labelled query points around them."""
+    clouds, queries, labels = [], [], []
+    for c, h in zip(centres, half):
+        face = rng.integers(0, 3, n)
+        pts = rng.uniform(-1, 1, (n, 3))
+        pts[np.arange(n), face] = np.sign(pts[np.arange(n), face])
+        clouds.append(c + pts * h)
+        qs = c + rng.uniform(-2, 2, (q, 3)) * h
+        queries.append(qs)
+        labels.append(np.all(np.abs(qs - c) <= h, axis=1))
+    as_t = lambda a, dt=torch.float32: torch.as_tensor(np.asarray(a), dtype=dt)  # noqa: E731
+    return as_t(clouds), as_t(queries), as_t(labels)
+
+
+def test_tiny_model_overfits_one_batch():
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    centres = np.array([[0.5, 0.0, 0.05], [0.6, 0.1, 0.04], [0.4, -0.1, 0.08], [0.5, 0.15, 0.03]])
+    half = np.array([[0.05, 0.03, 0.05], [0.02, 0.06, 0.04], [0.04, 0.04, 0.08], [0.08, 0.02, 0.03]])
+    points, queries, occ = box_batch(rng, centres, half)
+    model = OccupancyEncoder(OccupancyConfig(backbone=TINY, embed_dim=16, n_freqs=4, decoder_widths=(64, 64)))
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    first = None
+    for _ in range(150):
+        loss = occupancy_loss(model(points, queries), occ)
+        first = first if first is not None else loss.item()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert first > 0.5
+    assert loss.item() < 0.15
+    acc = ((model(points, queries) > 0) == occ.bool()).float().mean().item()
+    assert acc > 0.95
+
+
+def test_embedding_unit_norm_pose_sensitive_and_round_trip(tmp_path):
+    torch.manual_seed(1)
+    model = OccupancyEncoder(OccupancyConfig(backbone=TINY, embed_dim=16)).eval()
+    rng = np.random.default_rng(1)
+    pts, _, _ = box_batch(rng, np.array([[0.5, 0.0, 0.05]]), np.array([[0.05, 0.02, 0.04]]))
+    shifted = pts + torch.tensor([0.1, 0.0, 0.0])
+    with torch.no_grad():
+        z = model.encode(torch.cat([pts, shifted]))
+    assert torch.allclose(z.norm(dim=-1), torch.ones(2), atol=1e-5)
+    assert not torch.allclose(z[0], z[1], atol=1e-3)  # fixed task-space origin: pose changes the code
+    loaded = OccupancyEncoder.from_pretrained(model.save(tmp_path / "occ.pt"))
+    assert loaded.config == model.config
+    with torch.no_grad():
+        assert torch.equal(loaded.encode(pts), model.encode(pts))
