@@ -29,7 +29,7 @@ class BowlParams:
 
 def sample(rng: np.random.Generator) -> BowlParams:
     return BowlParams(
-        inner_radius=float(rng.uniform(0.065, 0.09)),
+        inner_radius=float(rng.uniform(0.072, 0.095)),
         wall_height=float(rng.uniform(0.035, 0.05)),
         wall_thickness=float(rng.uniform(0.006, 0.01)),
         flare=float(rng.uniform(0.0, 0.35)),
