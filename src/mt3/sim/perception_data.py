@@ -1,0 +1,340 @@
+"""Training data for the learned perception models, rendered with MuJoCo from the head camera.
+
+Each *view* is one object (procedural instance or robosuite mesh object) placed at a random task-space
+pose (yaw in [-pi, pi)), rendered as a partial single-view cloud with segmentation and depth noise,
+plus labelled query points for the occupancy of the FULL object (world frame). Pairs of views of the
+same object give relative 4-DoF targets: T_delta = T_world_obj_live @ inv(T_world_obj_demo).
+Splits: "train" (seen instances of training categories), "val_instance" (unseen instances of
+training categories) and "val_category" (every instance of the held-out categories).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import xml.etree.ElementTree as ET
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import mujoco
+import numpy as np
+from scipy import ndimage
+from scipy.spatial import ConvexHull
+
+from mt3.errors import ConfigError, SimError
+from mt3.geometry import pointcloud
+from mt3.sim import assets, objects
+from mt3.sim.camera import CameraConfig, CameraRenderer, DepthNoise, mujoco_camera_quat_wxyz
+from mt3.sim.scene import TABLE_HEIGHT, TASK_SPACE_XY_HI, TASK_SPACE_XY_LO
+
+SPLITS = ("train", "val_instance", "val_category")
+ROBOSUITE_OBJECTS = ("bottle", "bread", "can", "cereal", "lemon", "milk", "round-nut", "square-nut")
+Builder = Callable[[mujoco.MjSpec, mujoco.MjsBody, str], None]
+
+
+@dataclass(frozen=True)
+class ObjectSource:
+    """An object to render: ``build(spec, body, prefix)`` fills ``body`` (object frame, z up)."""
+
+    id: str
+    category: str
+    split: str  # "seen" or "unseen" instance
+    build: Builder
+
+
+def procedural_sources(n_per_category: int, seed: int = 0, categories: tuple[str, ...] | None = None) -> list[ObjectSource]:
+    """The first ``n_per_category`` procedural instances of each category (``mt3.sim.objects``)."""
+    out = []
+    for cat in categories or tuple(objects.CATEGORIES):
+        for inst in objects.make_instances(cat, n_per_category, seed=seed):
+            build = inst.builder()
+            out.append(ObjectSource(inst.id, cat, inst.split, lambda spec, body, prefix, b=build: b(body, prefix)))
+    return out
+
+
+def robosuite_sources(names: tuple[str, ...] = ROBOSUITE_OBJECTS) -> list[ObjectSource]:
+    """robosuite's shipped mesh objects (collision geoms only), each its own category, all "seen"."""
+    folder = assets.robosuite_assets_dir() / "objects"
+    return [ObjectSource(f"robosuite-{n}", f"robosuite_{n}", "seen",
+                         lambda spec, body, prefix, p=folder / f"{n}.xml": _build_mjcf_object(spec, body, prefix, p))
+            for n in names if (folder / f"{n}.xml").is_file()]
+
+
+def _build_mjcf_object(spec: mujoco.MjSpec, body: mujoco.MjsBody, prefix: str, path: Path) -> None:
+    """Copy the collision geoms (and their meshes) of a robosuite object MJCF into ``body``."""
+    root = ET.parse(path).getroot()
+    for mesh in root.iter("mesh"):
+        m = spec.add_mesh()
+        m.name = prefix + mesh.get("name", "")
+        m.file = str((path.parent / mesh.get("file", "")).resolve())
+        if mesh.get("scale"):
+            m.scale = [float(v) for v in mesh.get("scale").split()]
+    obj = next((b for b in root.iter("body") if b.get("name") == "object"), None)
+    if obj is None:
+        raise SimError(f"{path} has no body named 'object'")
+    for k, g in enumerate(obj.iter("geom")):
+        if g.get("group", "0") != "0":
+            continue
+        geom = body.add_geom()
+        geom.name = f"{prefix}g{k}"
+        if g.get("mesh"):
+            geom.type = mujoco.mjtGeom.mjGEOM_MESH
+            geom.meshname = prefix + g.get("mesh")
+        else:
+            geom.type = getattr(mujoco.mjtGeom, f"mjGEOM_{g.get('type', 'sphere').upper()}")
+            size = [float(v) for v in g.get("size", "0.01").split()]
+            geom.size = size + [0.0] * (3 - len(size))
+        geom.pos = [float(v) for v in g.get("pos", "0 0 0").split()]
+        if g.get("quat"):
+            geom.quat = [float(v) for v in g.get("quat").split()]
+        geom.rgba = [0.7, 0.6, 0.5, 1.0]
+
+
+@dataclass
+class PerceptionDataConfig:
+    """What to render. ``val_categories`` are held out of training; image size is reduced for speed."""
+
+    n_per_category: int = 10
+    views_per_object: int = 16
+    n_points: int = 1024
+    n_queries: int = 1024
+    width: int = 320
+    height: int = 240
+    use_robosuite: bool = True
+    val_categories: tuple[str, ...] = ("button",)
+    seed: int = 0
+    mask_noise_px: int = 2
+    pixel_dropout: float = 0.05
+    min_points: int = 64
+
+    def __post_init__(self) -> None:
+        self.val_categories = tuple(self.val_categories)
+        if self.n_per_category < 1 or self.views_per_object < 2:
+            raise ConfigError("PerceptionDataConfig: n_per_category >= 1 and views_per_object >= 2 needed")
+        if self.n_points < 16 or self.n_queries < 16:
+            raise ConfigError("PerceptionDataConfig: n_points and n_queries must be >= 16")
+        if not 0 <= self.pixel_dropout < 1:
+            raise ConfigError(f"pixel_dropout must be in [0, 1), got {self.pixel_dropout}")
+
+    def key(self) -> str:
+        """Short hash naming the cache file of this configuration."""
+        return hashlib.sha1(json.dumps(asdict(self), sort_keys=True).encode()).hexdigest()[:12]
+
+
+@dataclass
+class PerceptionDataset:
+    """V views: ``points_world`` (V, P, 3) float32 partial clouds, ``queries_world`` (V, Q, 3) float32,
+    ``occupancy`` (V, Q) bool (full object), ``T_world_obj`` (V, 4, 4) float64, ``object_index`` (V,)
+    into ``object_ids`` / ``categories`` / ``splits`` (per object: one of SPLITS)."""
+
+    points_world: np.ndarray
+    queries_world: np.ndarray
+    occupancy: np.ndarray
+    T_world_obj: np.ndarray
+    object_index: np.ndarray
+    object_ids: list[str] = field(default_factory=list)
+    categories: list[str] = field(default_factory=list)
+    splits: list[str] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return int(self.points_world.shape[0])
+
+    def select(self, split: str) -> "PerceptionDataset":
+        """Views of objects in ``split`` (object tables are kept, indices unchanged)."""
+        if split not in SPLITS:
+            raise ConfigError(f"unknown split {split!r}; use one of {SPLITS}")
+        keep = np.array([self.splits[i] == split for i in self.object_index], dtype=bool)
+        return PerceptionDataset(self.points_world[keep], self.queries_world[keep], self.occupancy[keep],
+                                 self.T_world_obj[keep], self.object_index[keep], self.object_ids,
+                                 self.categories, self.splits)
+
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(path, points_world=self.points_world, queries_world=self.queries_world,
+                            occupancy=self.occupancy, T_world_obj=self.T_world_obj, object_index=self.object_index,
+                            meta=np.array(json.dumps({"object_ids": self.object_ids, "categories": self.categories,
+                                                      "splits": self.splits})))
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> "PerceptionDataset":
+        with np.load(Path(path)) as f:
+            meta = json.loads(str(f["meta"]))
+            return cls(f["points_world"], f["queries_world"], f["occupancy"], f["T_world_obj"],
+                       f["object_index"], meta["object_ids"], meta["categories"], meta["splits"])
+
+
+def object_split(source: ObjectSource, val_categories: tuple[str, ...]) -> str:
+    if source.category in val_categories:
+        return "val_category"
+    return "val_instance" if source.split == "unseen" else "train"
+
+
+def default_sources(config: PerceptionDataConfig) -> list[ObjectSource]:
+    out = procedural_sources(config.n_per_category, seed=config.seed)
+    return out + (robosuite_sources() if config.use_robosuite else [])
+
+
+def generate(config: PerceptionDataConfig, sources: list[ObjectSource] | None = None,
+             progress: Callable[[int, int], None] | None = None) -> PerceptionDataset:
+    """Render every source ``views_per_object`` times; deterministic from ``config.seed``."""
+    sources = default_sources(config) if sources is None else sources
+    if not sources:
+        raise ConfigError("no object sources to render")
+    camera = CameraConfig(width=config.width, height=config.height)
+    cols: dict[str, list] = {k: [] for k in ("points", "queries", "occ", "T", "idx")}
+    for i, src in enumerate(sources):
+        rng = np.random.default_rng([config.seed, i])
+        scene = _ObjectScene(src, camera)
+        try:
+            for _ in range(config.views_per_object):
+                pts, q, occ, T = scene.sample_view(config, rng)
+                for k, v in zip(("points", "queries", "occ", "T", "idx"), (pts, q, occ, T, i)):
+                    cols[k].append(v)
+        finally:
+            scene.close()
+        if progress is not None:
+            progress(i + 1, len(sources))
+    return PerceptionDataset(np.stack(cols["points"]), np.stack(cols["queries"]), np.stack(cols["occ"]),
+                             np.stack(cols["T"]), np.asarray(cols["idx"], dtype=np.int64),
+                             [s.id for s in sources], [s.category for s in sources],
+                             [object_split(s, config.val_categories) for s in sources])
+
+
+def load_or_generate(config: PerceptionDataConfig, cache_dir: str | Path,
+                     progress: Callable[[int, int], None] | None = None) -> PerceptionDataset:
+    """The cached dataset ``cache_dir/perception_<key>.npz``, generated (and cached) if missing."""
+    path = Path(cache_dir) / f"perception_{config.key()}.npz"
+    if path.is_file():
+        return PerceptionDataset.load(path)
+    data = generate(config, progress=progress)
+    data.save(path)
+    return data
+
+
+class _ObjectScene:
+    """One object on a table top with the head camera; renders views and labels occupancy."""
+
+    def __init__(self, source: ObjectSource, camera: CameraConfig):
+        spec = mujoco.MjSpec()
+        spec.visual.map.znear = 0.01
+        spec.stat.extent = 2.0
+        w = spec.worldbody
+        w.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.6, 0.8, 0.02],
+                   pos=[0.65, 0.0, TABLE_HEIGHT - 0.02], rgba=[0.6, 0.5, 0.4, 1])
+        w.add_camera(name="cam", fovy=camera.fovy_deg, pos=list(camera.position_world),
+                     quat=list(mujoco_camera_quat_wxyz(camera.T_world_cam())))
+        body = w.add_body(name="obj")
+        source.build(spec, body, "o/")
+        try:
+            self.model = spec.compile()
+        except ValueError as exc:
+            raise SimError(f"object {source.id}: MuJoCo could not compile it: {exc}") from exc
+        self.data = mujoco.MjData(self.model)
+        self.body = self.model.body("obj").id
+        root = self.model.body_rootid
+        self.geoms = np.array([g for g in range(self.model.ngeom) if root[self.model.geom_bodyid[g]] == self.body])
+        if self.geoms.size == 0:
+            raise SimError(f"object {source.id} has no geoms to render")
+        self.hulls = {int(g): _mesh_hull(self.model, g) for g in self.geoms
+                      if self.model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH}
+        mujoco.mj_forward(self.model, self.data)
+        self.z_lift = TABLE_HEIGHT - self.world_aabb()[0][2]  # put the lowest point on the table
+        self.radius = float(np.max(np.abs(self.world_aabb()[:, :2])))
+        self.renderer = CameraRenderer(self.model, "cam", camera.width, camera.height)
+        self.K, self.T_world_cam = camera.K(), camera.T_world_cam()
+        self.noise = DepthNoise()
+
+    def close(self) -> None:
+        self.renderer.close()
+
+    def set_pose(self, T_world_obj: np.ndarray) -> None:
+        q = np.zeros(4)
+        mujoco.mju_mat2Quat(q, np.ascontiguousarray(T_world_obj[:3, :3]).reshape(-1))
+        self.model.body_pos[self.body] = T_world_obj[:3, 3]
+        self.model.body_quat[self.body] = q
+        mujoco.mj_forward(self.model, self.data)
+
+    def world_aabb(self) -> np.ndarray:
+        """(2, 3) lo/hi corners of the object's geoms in the world frame at the current pose."""
+        corners = []
+        signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+        for g in self.geoms:
+            c, h = self.model.geom_aabb[g, :3], self.model.geom_aabb[g, 3:]
+            R = self.data.geom_xmat[g].reshape(3, 3)
+            corners.append((c + signs * h) @ R.T + self.data.geom_xpos[g])
+        allc = np.concatenate(corners)
+        return np.stack([allc.min(0), allc.max(0)])
+
+    def inside(self, points_world: np.ndarray) -> np.ndarray:
+        """(N,) bool: point inside any object geom (meshes by their convex hull)."""
+        out = np.zeros(len(points_world), dtype=bool)
+        for g in self.geoms:
+            R = self.data.geom_xmat[g].reshape(3, 3)
+            local = (points_world - self.data.geom_xpos[g]) @ R
+            out |= _inside_geom(int(self.model.geom_type[g]), self.model.geom_size[g], local, self.hulls.get(int(g)))
+        return out
+
+    def sample_view(self, config: PerceptionDataConfig, rng: np.random.Generator):
+        """One noisy partial view at a random pose: points (P,3), queries (Q,3), occupancy (Q,), T (4,4)."""
+        lo = np.array(TASK_SPACE_XY_LO) + min(self.radius, 0.15)
+        hi = np.array(TASK_SPACE_XY_HI) - min(self.radius, 0.15)
+        for _ in range(20):
+            yaw = rng.uniform(-np.pi, np.pi)
+            T = np.eye(4)
+            T[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
+            T[:3, 3] = [*rng.uniform(lo, np.maximum(hi, lo)), self.z_lift]
+            self.set_pose(T)
+            mask = np.isin(self.renderer.geom_ids(self.data), self.geoms)
+            depth = self.noise.apply(self.renderer.depth(self.data), rng)
+            mask = _noisy_mask(mask, config, rng) & (depth > 0)
+            if mask.sum() >= config.min_points:
+                break
+        else:
+            raise SimError("could not place the object where the head camera sees it; check the camera")
+        pts = pointcloud.depth_to_points_world(depth, self.K, self.T_world_cam, mask)
+        pts = pts[rng.choice(len(pts), config.n_points, replace=len(pts) < config.n_points)]
+        box = self.world_aabb()
+        n_box = config.n_queries // 2
+        q_box = rng.uniform(box[0] - 0.03, box[1] + 0.03, (n_box, 3))
+        near = pts[rng.integers(0, len(pts), config.n_queries - n_box)]
+        q = np.concatenate([q_box, near + rng.normal(0, 0.008, near.shape)]).astype(np.float32)
+        return pts.astype(np.float32), q, self.inside(q.astype(np.float64)), T
+
+
+def _noisy_mask(mask: np.ndarray, config: PerceptionDataConfig, rng: np.random.Generator) -> np.ndarray:
+    """Random erosion or dilation by up to mask_noise_px and random pixel dropout."""
+    k = int(rng.integers(-config.mask_noise_px, config.mask_noise_px + 1))
+    if k > 0:
+        mask = ndimage.binary_dilation(mask, iterations=k)
+    elif k < 0:
+        eroded = ndimage.binary_erosion(mask, iterations=-k)
+        mask = eroded if eroded.sum() >= config.min_points else mask
+    return mask & (rng.random(mask.shape) >= config.pixel_dropout)
+
+
+def _mesh_hull(model: mujoco.MjModel, g: int) -> np.ndarray:
+    """Half-space equations (F, 4) of the convex hull of mesh geom g (mesh frame == geom frame)."""
+    m = model.geom_dataid[g]
+    adr, num = model.mesh_vertadr[m], model.mesh_vertnum[m]
+    return ConvexHull(model.mesh_vert[adr:adr + num].astype(np.float64)).equations
+
+
+def _inside_geom(gtype: int, size: np.ndarray, p: np.ndarray, hull: np.ndarray | None) -> np.ndarray:
+    """Points p (N, 3) in the geom frame inside a MuJoCo primitive (or mesh hull)."""
+    G = mujoco.mjtGeom
+    if gtype == G.mjGEOM_BOX:
+        return np.all(np.abs(p) <= size, axis=1)
+    if gtype == G.mjGEOM_SPHERE:
+        return np.linalg.norm(p, axis=1) <= size[0]
+    if gtype == G.mjGEOM_CYLINDER:
+        return (np.hypot(p[:, 0], p[:, 1]) <= size[0]) & (np.abs(p[:, 2]) <= size[1])
+    if gtype == G.mjGEOM_CAPSULE:
+        z = np.clip(p[:, 2], -size[1], size[1])
+        return np.linalg.norm(p - np.stack([0 * z, 0 * z, z], 1), axis=1) <= size[0]
+    if gtype == G.mjGEOM_ELLIPSOID:
+        return np.sum((p / size) ** 2, axis=1) <= 1.0
+    if gtype == G.mjGEOM_MESH and hull is not None:
+        return np.all(p @ hull[:, :3].T + hull[:, 3] <= 1e-9, axis=1)
+    return np.zeros(len(p), dtype=bool)
