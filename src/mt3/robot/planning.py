@@ -1,0 +1,153 @@
+"""Joint-space motion planning with OMPL (RRTConnect + path simplification) over a generic
+validity callable, and trapezoidal time parameterisation into a fixed-rate joint trajectory.
+
+Nothing here knows about MuJoCo: the caller supplies `is_valid(q (n,)) -> bool`.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
+
+from mt3.errors import ConfigError, PlanningFailed
+
+ValidityFn = Callable[[np.ndarray], bool]
+
+
+@dataclass
+class PlannerConfig:
+    """RRTConnect settings. resolution: collision-check step as a fraction of the space extent."""
+
+    time_limit_s: float = 2.0
+    simplify_time_s: float = 0.3
+    range: float = 0.0  # 0: OMPL's default step
+    resolution: float = 0.005
+    max_velocity: float = 1.0  # rad/s per joint
+    max_acceleration: float = 2.0  # rad/s^2 per joint
+    rate_hz: float = 30.0
+
+    def __post_init__(self) -> None:
+        for name in ("time_limit_s", "resolution", "max_velocity", "max_acceleration", "rate_hz"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"PlannerConfig.{name} must be > 0")
+
+
+@dataclass
+class JointPlan:
+    """A planned motion: waypoints (K, n) from OMPL, trajectory (T, n) sampled at rate_hz."""
+
+    waypoints: np.ndarray
+    trajectory: np.ndarray
+    planning_time_s: float
+    rate_hz: float
+
+    @property
+    def duration_s(self) -> float:
+        return (len(self.trajectory) - 1) / self.rate_hz
+
+
+def plan_path(q_start: np.ndarray, q_goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+              is_valid: ValidityFn, config: PlannerConfig | None = None,
+              seed: int = 0) -> np.ndarray:
+    """Collision-free joint path (K, n) from q_start to q_goal (RRTConnect, simplified).
+
+    Raises PlanningFailed if the start or goal is invalid or no path is found in time.
+    """
+    config = config or PlannerConfig()
+    q_start, q_goal = np.asarray(q_start, float), np.asarray(q_goal, float)
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    n = len(lower)
+    for label, q in (("start", q_start), ("goal", q_goal)):
+        if q.shape != (n,) or not np.all(np.isfinite(q)):
+            raise PlanningFailed(f"{label} configuration must be {n} finite joint values")
+        if np.any(q < lower - 1e-9) or np.any(q > upper + 1e-9):
+            raise PlanningFailed(f"{label} configuration {np.round(q, 3)} is outside joint limits")
+        if not is_valid(q):
+            raise PlanningFailed(f"{label} configuration is in collision")
+    if np.allclose(q_start, q_goal, atol=1e-6):
+        return np.stack([q_start, q_goal])
+    ou.RNG.setSeed(int(seed) + 1)
+    ou.setLogLevel(ou.LogLevel.LOG_ERROR)
+    space = ob.RealVectorStateSpace(n)
+    bounds = ob.RealVectorBounds(n)
+    for i in range(n):
+        bounds.setLow(i, float(lower[i]))
+        bounds.setHigh(i, float(upper[i]))
+    space.setBounds(bounds)
+    setup = og.SimpleSetup(space)
+
+    def check(state) -> bool:
+        return bool(is_valid(np.array([state[i] for i in range(n)])))
+
+    setup.setStateValidityChecker(check)
+    setup.getSpaceInformation().setStateValidityCheckingResolution(config.resolution)
+    start, goal = space.allocState(), space.allocState()
+    for i in range(n):
+        start[i], goal[i] = float(q_start[i]), float(q_goal[i])
+    setup.setStartAndGoalStates(start, goal)
+    planner = og.RRTConnect(setup.getSpaceInformation())
+    if config.range > 0:
+        planner.setRange(config.range)
+    setup.setPlanner(planner)
+    solved = setup.solve(config.time_limit_s)
+    if not solved or not setup.haveExactSolutionPath():
+        raise PlanningFailed(f"RRTConnect found no collision-free path in {config.time_limit_s} s; "
+                             "the goal may be enclosed by obstacles")
+    setup.simplifySolution(config.simplify_time_s)
+    path = setup.getSolutionPath()
+    return np.array([[path.getState(k)[i] for i in range(n)] for k in range(path.getStateCount())])
+
+
+def time_parameterize(waypoints: np.ndarray, max_velocity: float | np.ndarray,
+                      max_acceleration: float | np.ndarray, rate_hz: float) -> np.ndarray:
+    """Sample a piecewise-linear joint path (K, n) at rate_hz with a trapezoidal velocity profile
+    per segment (rest to rest at each waypoint; the slowest joint sets each segment's duration).
+
+    Returns (T, n), first row = waypoints[0], last row = waypoints[-1].
+    """
+    wp = np.asarray(waypoints, float)
+    if wp.ndim != 2 or len(wp) < 1 or not np.all(np.isfinite(wp)):
+        raise PlanningFailed("waypoints must be a finite (K, n) array")
+    vmax = np.broadcast_to(np.asarray(max_velocity, float), wp.shape[1:])
+    amax = np.broadcast_to(np.asarray(max_acceleration, float), wp.shape[1:])
+    out = [wp[:1]]
+    for a, b in zip(wp[:-1], wp[1:]):
+        d = np.abs(b - a)
+        if np.all(d < 1e-12):
+            continue
+        # Scalar trapezoid over s in [0, 1]: s-velocity and s-acceleration limits.
+        sv = np.min(vmax / np.maximum(d, 1e-12))
+        sa = np.min(amax / np.maximum(d, 1e-12))
+        t_acc = sv / sa
+        if sa * t_acc**2 >= 1.0:  # triangular profile
+            t_acc = np.sqrt(1.0 / sa)
+            sv = sa * t_acc
+            total = 2 * t_acc
+        else:
+            total = 2 * t_acc + (1.0 - sa * t_acc**2) / sv
+        steps = max(1, int(np.ceil(total * rate_hz)))
+        t = np.linspace(0.0, total, steps + 1)[1:]
+        s = np.where(t < t_acc, 0.5 * sa * t**2,
+                     np.where(t > total - t_acc, 1.0 - 0.5 * sa * (total - t) ** 2,
+                              0.5 * sa * t_acc**2 + sv * (t - t_acc)))
+        s = np.clip(s, 0.0, 1.0)
+        out.append(a + s[:, None] * (b - a))
+    return np.concatenate(out, axis=0)
+
+
+def plan(q_start: np.ndarray, q_goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+         is_valid: ValidityFn, config: PlannerConfig | None = None, seed: int = 0) -> JointPlan:
+    """plan_path + time_parameterize; planning_time_s is wall time of the search."""
+    config = config or PlannerConfig()
+    t0 = time.perf_counter()
+    waypoints = plan_path(q_start, q_goal, lower, upper, is_valid, config, seed)
+    elapsed = time.perf_counter() - t0
+    traj = time_parameterize(waypoints, config.max_velocity, config.max_acceleration,
+                             config.rate_hz)
+    return JointPlan(waypoints=waypoints, trajectory=traj, planning_time_s=elapsed,
+                     rate_hz=config.rate_hz)

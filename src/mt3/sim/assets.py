@@ -1,0 +1,120 @@
+"""Load the Sawyer arm and Robotiq 2F-85 MJCF assets that robosuite ships (assets only).
+
+robosuite's environment classes are never imported (importing robosuite prints warnings and is
+slow): the package directory is located with importlib and the XML files are parsed with
+`mujoco.MjSpec`. The parsed, patched arm+gripper spec is cached; callers get a fresh copy.
+"""
+from __future__ import annotations
+
+import functools
+import importlib.util
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from mt3.errors import SimError
+
+ROBOT_PREFIX = "robot/"
+GRIPPER_PREFIX = "gripper/"
+ARM_JOINTS = tuple(f"right_j{i}" for i in range(7))
+#: Home: arm swung to the robot's right, out of the head camera's view of the task space
+#: (TCP at about (-0.10, -0.55, 0.30), pointing down).
+HOME_QPOS = np.array([-2.0206, -1.3757, -0.0287, 1.6843, 0.0066, 1.2627, 1.2653])
+#: Tool centre point: midway between the closed fingertip pads, on the adapter's z axis (m).
+TCP_OFFSET = 0.155
+#: Joint position servo gains (kp N m / rad, kv N m s / rad) for the shoulder..wrist joints.
+#: kv = 2 * 0.8 * sqrt(kp * I_eff) with I_eff ~ [1, 1, .5, .5, .2, .2, .1] kg m^2 (10 cm circle
+#: tracked within ~2 mm at 30 Hz).
+ARM_KP = np.array([2400.0, 2400.0, 1500.0, 1500.0, 600.0, 600.0, 300.0])
+ARM_KV = np.array([78.0, 78.0, 44.0, 44.0, 17.5, 17.5, 8.8])
+ARM_FORCE = np.array([80.0, 80.0, 40.0, 40.0, 9.0, 9.0, 9.0])
+#: Geom groups: 0-2 rendered by the head camera, 3 robot collision proxies, 4 the robot's own head.
+COLLISION_GROUP = 3
+HEAD_GROUP = 4
+_DUPLICATE_MESH = (
+    '<mesh name="robotiq_arg2f_base_link" '
+    'file="meshes/robotiq_85_gripper/robotiq_arg2f_base_link_vis.stl" />'
+)
+
+
+def robosuite_assets_dir() -> Path:
+    """Path of robosuite's `models/assets` directory, without importing robosuite."""
+    spec = importlib.util.find_spec("robosuite")
+    if spec is None or not spec.submodule_search_locations:
+        raise SimError("robosuite is not installed; run scripts/setup.sh (its MJCF assets are needed)")
+    path = Path(list(spec.submodule_search_locations)[0]) / "models" / "assets"
+    if not (path / "robots" / "sawyer" / "robot.xml").is_file():
+        raise SimError(f"robosuite assets not found under {path}; reinstall robosuite==1.5.2")
+    return path
+
+
+def _load_gripper(assets: Path) -> mujoco.MjSpec:
+    xml = (assets / "grippers" / "robotiq_gripper_85.xml").read_text()
+    # The 2F-85 XML declares mesh robotiq_arg2f_base_link twice (the 2nd file is missing).
+    xml = xml.replace(_DUPLICATE_MESH, "")
+    grip = mujoco.MjSpec.from_string(xml)
+    grip.meshdir = str(assets / "grippers")
+    for sensor in list(grip.sensors):
+        sensor.delete()
+    adapter = grip.body("robotiq_85_adapter_link")
+    adapter.add_site(name="tcp", pos=[0, 0, TCP_OFFSET], size=[0.004, 0, 0], rgba=[0, 1, 0, 0.0],
+                     group=3)
+    for geom in grip.geoms:
+        if geom.contype or geom.conaffinity:
+            geom.group = COLLISION_GROUP
+            # Fingers grip: high friction, soft-but-stiff contacts, full torsional friction.
+            geom.friction = [2.0, 0.05, 0.001]
+            geom.condim = 4
+            geom.solref = [0.01, 1.0]
+            geom.solimp = [0.95, 0.99, 0.001, 0.5, 2]
+    for body in grip.bodies:
+        if body.name:
+            body.gravcomp = 1.0
+    return grip
+
+
+def _patch_robot(robot: mujoco.MjSpec) -> None:
+    """Replace torque motors by joint position servos; weightless links (gravity compensated)."""
+    for act in list(robot.actuators):
+        act.delete()
+    for i, name in enumerate(ARM_JOINTS):
+        joint = robot.joint(name)
+        joint.damping = 0.0
+        joint.armature = 0.1
+        act = robot.add_actuator(name=f"act_{name}", target=name,
+                                 trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+        act.gainprm[0] = float(ARM_KP[i])
+        act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+        act.biasprm[:3] = [0.0, -float(ARM_KP[i]), -float(ARM_KV[i])]
+        act.ctrlrange = joint.range
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.forcerange = [-ARM_FORCE[i], ARM_FORCE[i]]
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    for body in robot.bodies:
+        if body.name:
+            body.gravcomp = 1.0
+    for geom in robot.geoms:
+        if geom.contype or geom.conaffinity:
+            geom.group = COLLISION_GROUP  # collision proxies: not rendered
+    for name in ("head", "screen"):
+        for geom in robot.body(name).geoms:
+            geom.group = max(geom.group, HEAD_GROUP)  # the head camera sits inside the head
+    robot.body("right_hand").add_site(name="gripper_mount", pos=[0, 0, 0])
+
+
+@functools.lru_cache(maxsize=1)
+def _cached_arm_spec() -> mujoco.MjSpec:
+    assets = robosuite_assets_dir()
+    robot = mujoco.MjSpec.from_file(str(assets / "robots" / "sawyer" / "robot.xml"))
+    robot.meshdir = str(assets / "robots" / "sawyer")
+    _patch_robot(robot)
+    grip = _load_gripper(assets)
+    robot.attach(grip, site=robot.site("gripper_mount"), prefix=GRIPPER_PREFIX)
+    return robot
+
+
+def arm_spec() -> mujoco.MjSpec:
+    """A fresh copy of the patched Sawyer + Robotiq 2F-85 spec (gripper names prefixed "gripper/")."""
+    return _cached_arm_spec().copy()

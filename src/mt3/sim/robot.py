@@ -1,0 +1,171 @@
+"""`SimRobot`: the `mt3.robot.Robot` protocol on a `SimWorld` (30 Hz servo by mink IK into joint
+position actuators, Robotiq open/close, head-camera capture, OMPL planning with MuJoCo collisions).
+"""
+from __future__ import annotations
+
+import functools
+import time
+
+import mujoco
+import numpy as np
+
+from mt3.errors import IKFailed, PlanningFailed
+from mt3.robot.ik import DifferentialIK, IKConfig
+from mt3.robot.planning import PlannerConfig, plan
+from mt3.robot.protocol import GripperCommand, MotionReport, Observation
+from mt3.sim import assets
+from mt3.sim.world import SimWorld
+
+TCP_SITE = f"{assets.GRIPPER_PREFIX}tcp"
+
+
+@functools.lru_cache(maxsize=1)
+def _ik_model() -> mujoco.MjModel:
+    """Arm + gripper only (same kinematics as every scene), compiled once per process."""
+    return assets.arm_spec().compile()
+
+
+class SimRobot:
+    """Robot protocol over a SimWorld. Poses are T_world_ee of the tool centre point site."""
+
+    control_hz: float = 30.0
+
+    def __init__(self, world: SimWorld, *, ik_config: IKConfig | None = None,
+                 planner_config: PlannerConfig | None = None, seed: int = 0):
+        self.world = world
+        self.ik = DifferentialIK(_ik_model(), TCP_SITE, assets.ARM_JOINTS,
+                                 posture=world.home_qpos, config=ik_config)
+        self.planner_config = planner_config or PlannerConfig(rate_hz=self.control_hz)
+        self.rng = np.random.default_rng(seed)
+        self._scratch = mujoco.MjData(world.model)
+        self._n_plans = 0
+
+    # ------------------------------------------------------------------ Robot protocol
+    def ee_pose(self) -> np.ndarray:
+        return self.world.T_world_ee
+
+    def servo(self, T_world_ee: np.ndarray) -> None:
+        """One 1/30 s control period: IK toward the target, then physics substeps."""
+        T = np.asarray(T_world_ee, np.float64)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise PlanningFailed("servo target must be a finite (4, 4) pose T_world_ee")
+        q_target = self.ik.step(self.world.arm_qpos(), T, 1.0 / self.control_hz, iters=2)
+        self.world.set_arm_ctrl(q_target)
+        self.world.step(self.world.substeps)
+
+    def hold(self, periods: int = 1) -> None:
+        """Keep the current joint targets for `periods` control periods."""
+        self.world.step(self.world.substeps * int(periods))
+
+    def gripper(self, command: GripperCommand, timeout_s: float = 1.0) -> None:
+        """Open or close; steps until the fingers settle (or timeout_s)."""
+        if command not in ("open", "close"):
+            raise ValueError(f"gripper command must be 'open' or 'close', got {command!r}")
+        self.world.set_gripper(1.0 if command == "close" else 0.0)
+        adr = self.world.gripper_qpos_adr
+        prev = self.world.data.qpos[adr]
+        for k in range(int(np.ceil(timeout_s * self.control_hz))):
+            self.hold(1)
+            now = self.world.data.qpos[adr]
+            if k >= 3 and abs(now - prev) < 2e-3:
+                break
+            prev = now
+
+    def capture(self) -> Observation:
+        return self.world.capture()
+
+    # ------------------------------------------------------------------ planning
+    def _robot_geom(self) -> np.ndarray:
+        return self.world.robot_bodies[self.world.model.geom_bodyid]
+
+    def _contact_pairs(self, data: mujoco.MjData) -> set[tuple[int, int]]:
+        """Penetrating geom pairs involving the robot (gripper-internal pairs ignored)."""
+        robot = self._robot_geom()
+        grip = self.world.gripper_bodies[self.world.model.geom_bodyid]
+        pairs = set()
+        for c in data.contact[: data.ncon]:
+            g1, g2 = int(c.geom1), int(c.geom2)
+            if c.dist >= 0 or not (robot[g1] or robot[g2]):
+                continue
+            if grip[g1] and grip[g2]:
+                continue
+            pairs.add((min(g1, g2), max(g1, g2)))
+        return pairs
+
+    def _collisions_at(self, q: np.ndarray) -> set[tuple[int, int]]:
+        d = self._scratch
+        d.qpos[self.world.arm_qpos_adr] = q
+        mujoco.mj_kinematics(self.world.model, d)
+        mujoco.mj_collision(self.world.model, d)
+        return self._contact_pairs(d)
+
+    def validity_checker(self) -> "callable":
+        """is_valid(q (7,)) for the current world state; contacts already present are allowed
+        (an object held in the gripper, the resting home posture)."""
+        d = self._scratch
+        d.qpos[:] = self.world.data.qpos
+        d.qvel[:] = 0.0
+        allowed = self._collisions_at(self.world.arm_qpos())
+
+        def is_valid(q: np.ndarray) -> bool:
+            return not (self._collisions_at(q) - allowed)
+
+        return is_valid
+
+    def solve_ik(self, T_world_ee: np.ndarray, n_seeds: int = 6) -> list[np.ndarray]:
+        """IK solutions from several seeds (current q, home, random), nearest-first.
+
+        Raises IKFailed if no seed converges.
+        """
+        q_now = self.world.arm_qpos()
+        lo, hi = self.world.arm_limits[:, 0], self.world.arm_limits[:, 1]
+        seeds = [q_now, self.world.home_qpos]
+        seeds += [self.rng.uniform(lo, hi) for _ in range(max(0, n_seeds - 2))]
+        sols, last = [], None
+        for seed in seeds:
+            try:
+                sols.append(self.ik.solve(T_world_ee, seed))
+            except IKFailed as exc:
+                last = exc
+        if not sols:
+            raise IKFailed(f"no IK solution for the goal pose from {len(seeds)} seeds: {last}")
+        sols.sort(key=lambda q: float(np.linalg.norm(q - q_now)))
+        return sols
+
+    def plan_to(self, T_world_ee: np.ndarray) -> MotionReport:
+        """Plan a collision-free joint motion to the pose and execute it at 30 Hz.
+
+        Raises PlanningFailed (robot not moved) if the goal is unreachable or in collision.
+        """
+        t0 = time.perf_counter()
+        T = np.asarray(T_world_ee, np.float64)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise PlanningFailed("plan_to goal must be a finite (4, 4) pose T_world_ee")
+        sols = self.solve_ik(T)
+        is_valid = self.validity_checker()
+        goals = [q for q in sols if is_valid(q)]
+        if not goals:
+            raise PlanningFailed("every IK solution of the goal pose is in collision "
+                                 "(with the table, an object or the robot itself)")
+        lo, hi = self.world.arm_limits[:, 0], self.world.arm_limits[:, 1]
+        self._n_plans += 1
+        result, last = None, None
+        for q_goal in goals[:3]:
+            try:
+                result = plan(self.world.arm_qpos(), q_goal, lo, hi, is_valid,
+                              self.planner_config, seed=self._n_plans)
+                break
+            except PlanningFailed as exc:
+                last = exc
+        if result is None:
+            raise PlanningFailed(f"no collision-free path to the goal: {last}")
+        planning_time = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        for q in result.trajectory[1:]:
+            self.world.set_arm_ctrl(q)
+            self.world.step(self.world.substeps)
+        self.hold(5)
+        return MotionReport(planning_time_s=planning_time,
+                            execution_time_s=time.perf_counter() - t1,
+                            n_waypoints=len(result.trajectory),
+                            T_world_ee_reached=self.ee_pose())

@@ -1,0 +1,287 @@
+"""`SimWorld`: a compiled tabletop scene (model + data), head camera and robot handles.
+
+Frames: every pose is T_world_x (world = robot base, z up). Gripper command 0 open .. 1 closed.
+"""
+from __future__ import annotations
+
+import time
+
+import mujoco
+import numpy as np
+
+from mt3.errors import SimError
+from mt3.robot.protocol import Observation
+from mt3.sim import assets
+from mt3.sim.camera import T_MJCAM_CVCAM, CameraConfig, CameraRenderer, DepthNoise
+from mt3.sim.scene import (HEAD_CAMERA, TABLE_HEIGHT, TASK_SPACE_HEIGHT, TASK_SPACE_XY_HI,
+                           TASK_SPACE_XY_LO, SceneObject, pose_to_pos_quat)
+
+GRIPPER_CTRL_MAX = 0.8  # finger joint angle (rad) when fully closed
+_STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+
+
+def _pose(xpos: np.ndarray, xmat: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = np.asarray(xmat).reshape(3, 3)
+    T[:3, 3] = xpos
+    return T
+
+
+class SimWorld:
+    """Owns `model`, `data`, the head camera renderer and index tables for the robot and objects."""
+
+    def __init__(self, model: mujoco.MjModel, *, objects: list[SceneObject], seed: int = 0,
+                 depth_noise: bool = False, render: bool = True,
+                 camera: CameraConfig | None = None):
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.objects = {o.name: o for o in objects}
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.depth_noise = DepthNoise() if depth_noise else None
+        self.camera_config = camera or CameraConfig()
+        self.table_height = TABLE_HEIGHT
+        self.task_space = (np.array([*TASK_SPACE_XY_LO, TABLE_HEIGHT]),
+                           np.array([*TASK_SPACE_XY_HI, TABLE_HEIGHT + TASK_SPACE_HEIGHT]))
+        self.home_qpos = assets.HOME_QPOS.copy()
+        self.control_dt = 1.0 / 30.0
+        self._index_robot()
+        self._index_objects()
+        self._renderer = (CameraRenderer(model, HEAD_CAMERA, self.camera_config.width,
+                                         self.camera_config.height) if render else None)
+        self.reset()
+
+    # ----------------------------------------------------------------- indexing
+    def _index_robot(self) -> None:
+        m = self.model
+        joints = [m.joint(n) for n in assets.ARM_JOINTS]
+        self.arm_qpos_adr = np.array([j.qposadr[0] for j in joints])
+        self.arm_dof_adr = np.array([j.dofadr[0] for j in joints])
+        self.arm_act = np.array([m.actuator(f"act_{n}").id for n in assets.ARM_JOINTS])
+        self.arm_limits = np.array([j.range for j in joints])
+        self.gripper_act = np.array([m.actuator(f"{assets.GRIPPER_PREFIX}finger_{k}").id
+                                     for k in (1, 2)])
+        self.gripper_qpos_adr = m.joint(f"{assets.GRIPPER_PREFIX}finger_joint").qposadr[0]
+        self.tcp_site = m.site(f"{assets.GRIPPER_PREFIX}tcp").id
+        base = m.body("base").id
+        self.robot_bodies = self._subtree(base)
+        self.gripper_bodies = self._subtree(
+            m.body(f"{assets.GRIPPER_PREFIX}robotiq_85_adapter_link").id)
+        self.left_finger_bodies = self._subtree(m.body(f"{assets.GRIPPER_PREFIX}left_inner_finger").id)
+        self.right_finger_bodies = self._subtree(
+            m.body(f"{assets.GRIPPER_PREFIX}right_inner_finger").id)
+
+    def _subtree(self, body_id: int) -> np.ndarray:
+        """(nbody,) bool: bodies in the subtree rooted at body_id (itself included)."""
+        parent = self.model.body_parentid
+        inside = np.zeros(self.model.nbody, bool)
+        inside[body_id] = True
+        for b in range(body_id + 1, self.model.nbody):  # children have larger ids than parents
+            inside[b] = inside[parent[b]]
+        return inside
+
+    def _index_objects(self) -> None:
+        m = self.model
+        self.labels = list(self.objects)
+        self._object_body = {n: m.body(n).id for n in self.labels}
+        # geom id -> label index + 1 (0 = not an object); objects are children of the world.
+        body_label = np.zeros(m.nbody, np.int32)
+        root = m.body_rootid
+        for k, name in enumerate(self.labels):
+            body_label[root == self._object_body[name]] = k + 1
+        self.geom_label = np.concatenate([[0], body_label[m.geom_bodyid]]).astype(np.int32)
+
+    def _body_id(self, name: str) -> int:
+        bid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
+        if bid < 0:
+            raise SimError(f"no body named {name!r}; objects: {self.labels}")
+        return bid
+
+    # ----------------------------------------------------------------- simulation
+    def reset(self) -> None:
+        """Arm at home, gripper open, objects at their initial poses, zero velocities."""
+        mujoco.mj_resetData(self.model, self.data)
+        for name, obj in self.objects.items():
+            self._write_object_pose(name, obj.T_world_obj)
+        self.set_arm_qpos(self.home_qpos)
+        self.set_gripper(0.0)
+        mujoco.mj_forward(self.model, self.data)
+
+    def step(self, n: int = 1) -> None:
+        for _ in range(int(n)):
+            mujoco.mj_step(self.model, self.data)
+
+    def forward(self) -> None:
+        mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per 1/30 s control period."""
+        return max(1, int(round(self.control_dt / self.model.opt.timestep)))
+
+    def get_state(self) -> np.ndarray:
+        """(S,) float64 full integration state (time, qpos, qvel, act, ctrl, ...)."""
+        size = mujoco.mj_stateSize(self.model, _STATE_SPEC)
+        state = np.empty(size, np.float64)
+        mujoco.mj_getState(self.model, self.data, state, _STATE_SPEC)
+        return state
+
+    def set_state(self, state: np.ndarray) -> None:
+        size = mujoco.mj_stateSize(self.model, _STATE_SPEC)
+        state = np.asarray(state, np.float64).reshape(-1)
+        if state.shape != (size,) or not np.all(np.isfinite(state)):
+            raise SimError(f"sim state must be {size} finite floats for this scene, got "
+                           f"{state.shape}; was it recorded in a different scene?")
+        mujoco.mj_setState(self.model, self.data, state, _STATE_SPEC)
+        mujoco.mj_forward(self.model, self.data)
+
+    # ----------------------------------------------------------------- poses
+    def body_pose(self, name: str) -> np.ndarray:
+        bid = self._body_id(name)
+        return _pose(self.data.xpos[bid], self.data.xmat[bid])
+
+    def object_pose(self, name: str) -> np.ndarray:
+        if name not in self.objects:
+            raise SimError(f"no object labelled {name!r}; objects: {self.labels}")
+        return self.body_pose(name)
+
+    def set_object_pose(self, name: str, T_world_obj: np.ndarray) -> None:
+        """Move an object (free: its freejoint, velocities zeroed; welded: the model body pose)."""
+        if name not in self.objects:
+            raise SimError(f"no object labelled {name!r}; objects: {self.labels}")
+        T = np.asarray(T_world_obj, np.float64)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise SimError(f"T_world_obj for {name!r} must be a finite (4, 4) pose")
+        self._write_object_pose(name, T)
+        mujoco.mj_forward(self.model, self.data)
+
+    def _write_object_pose(self, name: str, T: np.ndarray) -> None:
+        pos, quat = pose_to_pos_quat(T)
+        bid = self._object_body[name]
+        if self.objects[name].free:
+            jnt = self.model.body_jntadr[bid]
+            qadr, dadr = self.model.jnt_qposadr[jnt], self.model.jnt_dofadr[jnt]
+            self.data.qpos[qadr:qadr + 3] = pos
+            self.data.qpos[qadr + 3:qadr + 7] = quat
+            self.data.qvel[dadr:dadr + 6] = 0.0
+        else:
+            self.model.body_pos[bid] = pos
+            self.model.body_quat[bid] = quat
+
+    def joint_qpos(self, name: str) -> float | np.ndarray:
+        """qpos of a joint by full name ("drawer/slide"): float for hinge/slide, array otherwise."""
+        jid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        if jid < 0:
+            raise SimError(f"no joint named {name!r} (use the full prefixed name, e.g. 'drawer/slide')")
+        adr = self.model.jnt_qposadr[jid]
+        jtype = self.model.jnt_type[jid]
+        width = {mujoco.mjtJoint.mjJNT_FREE: 7, mujoco.mjtJoint.mjJNT_BALL: 4}.get(jtype, 1)
+        if width == 1:
+            return float(self.data.qpos[adr])
+        return self.data.qpos[adr:adr + width].copy()
+
+    # ----------------------------------------------------------------- robot
+    @property
+    def T_world_ee(self) -> np.ndarray:
+        """(4, 4) tool-centre-point pose (z along the approach direction)."""
+        return _pose(self.data.site_xpos[self.tcp_site], self.data.site_xmat[self.tcp_site])
+
+    def arm_qpos(self) -> np.ndarray:
+        return self.data.qpos[self.arm_qpos_adr].copy()
+
+    def set_arm_qpos(self, q: np.ndarray) -> None:
+        """Teleport the arm to joint angles q (7,), zero its velocity, hold it there."""
+        q = np.asarray(q, np.float64).reshape(-1)
+        if q.shape != (7,) or not np.all(np.isfinite(q)):
+            raise SimError(f"arm qpos must be 7 finite joint angles, got shape {q.shape}")
+        lo, hi = self.arm_limits[:, 0], self.arm_limits[:, 1]
+        if np.any(q < lo - 1e-6) or np.any(q > hi + 1e-6):
+            raise SimError(f"arm qpos {np.round(q, 3)} outside joint limits")
+        self.data.qpos[self.arm_qpos_adr] = q
+        self.data.qvel[self.arm_dof_adr] = 0.0
+        self.data.ctrl[self.arm_act] = q
+        mujoco.mj_forward(self.model, self.data)
+
+    def set_arm_ctrl(self, q_target: np.ndarray) -> None:
+        """Joint position targets (7,) for the arm's position actuators."""
+        self.data.ctrl[self.arm_act] = q_target
+
+    def set_gripper(self, closed: float) -> None:
+        """Gripper actuator command: 0 open .. 1 closed."""
+        closed = float(np.clip(closed, 0.0, 1.0))
+        self.data.ctrl[self.gripper_act] = closed * GRIPPER_CTRL_MAX
+
+    @property
+    def gripper_command(self) -> float:
+        return float(self.data.ctrl[self.gripper_act[0]] / GRIPPER_CTRL_MAX)
+
+    @property
+    def gripper_state(self) -> float:
+        """Measured finger closure 0 open .. 1 closed."""
+        return float(np.clip(self.data.qpos[self.gripper_qpos_adr] / GRIPPER_CTRL_MAX, 0.0, 1.0))
+
+    # ----------------------------------------------------------------- contacts
+    def _contact_bodies(self) -> tuple[np.ndarray, np.ndarray]:
+        n = self.data.ncon
+        geoms = self.data.contact.geom[:n] if n else np.zeros((0, 2), int)
+        b = self.model.geom_bodyid[geoms] if n else np.zeros((0, 2), int)
+        return b[:, 0], b[:, 1]
+
+    def _bodies_of(self, name: str) -> np.ndarray:
+        return self._subtree(self._body_id(name))
+
+    def contacts_between(self, body_a: str, body_b: str) -> bool:
+        """True if any geom in body_a's subtree touches any geom in body_b's subtree."""
+        a, b = self._bodies_of(body_a), self._bodies_of(body_b)
+        b1, b2 = self._contact_bodies()
+        return bool(np.any((a[b1] & b[b2]) | (a[b2] & b[b1])))
+
+    def _touches(self, side: np.ndarray, target: np.ndarray) -> bool:
+        b1, b2 = self._contact_bodies()
+        return bool(np.any((side[b1] & target[b2]) | (side[b2] & target[b1])))
+
+    def gripper_contacts(self, name: str) -> bool:
+        """True if any part of the gripper touches object `name`."""
+        return self._touches(self.gripper_bodies, self._bodies_of(name))
+
+    def grasped(self, name: str) -> bool:
+        """True if both fingers touch object `name` (a pinch grasp)."""
+        target = self._bodies_of(name)
+        return self._touches(self.left_finger_bodies, target) and \
+            self._touches(self.right_finger_bodies, target)
+
+    # ----------------------------------------------------------------- camera
+    @property
+    def K(self) -> np.ndarray:
+        return self.camera_config.K()
+
+    @property
+    def T_world_cam(self) -> np.ndarray:
+        """(4, 4) OpenCV head-camera pose, from the compiled model."""
+        cid = self.model.camera(HEAD_CAMERA).id
+        return _pose(self.data.cam_xpos[cid], self.data.cam_xmat[cid]) @ T_MJCAM_CVCAM
+
+    def capture(self) -> Observation:
+        """RGB-D + instance masks {label: (H, W) bool} from the head camera, and the EE state."""
+        if self._renderer is None:
+            raise SimError("this world was built with render=False; rebuild with render=True")
+        rgb = self._renderer.rgb(self.data)
+        depth = self._renderer.depth(self.data)
+        if self.depth_noise is not None:
+            depth = self.depth_noise.apply(depth, self.rng)
+        label_img = self.geom_label[self._renderer.geom_ids(self.data) + 1]
+        masks = {name: label_img == k + 1 for k, name in enumerate(self.labels)}
+        return Observation(rgb=rgb, depth=depth, K=self.K, T_world_cam=self.T_world_cam,
+                           T_world_ee=self.T_world_ee, gripper=self.gripper_state, masks=masks,
+                           timestamp=float(self.data.time))
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __del__(self) -> None:  # release the GL context promptly
+        try:
+            self.close()
+        except Exception:
+            pass
