@@ -1,0 +1,69 @@
+"""Synthetic alignment trajectories for the alignment BC policies and MT-ACT+ (paper, Methods
+"Simulating alignment trajectories for behavioural cloning").
+
+Start poses are sampled in a cuboid above the task space (paper: 30 x 80 x 80 cm); each trajectory is
+a straight line (slerped orientation) to the demo's first EE pose with waypoints at most `spacing_m`
+apart (uniform spacing, the last one exactly at the goal). Because the BC input is the object cloud
+in the EE frame, every waypoint reuses the demo's first-frame cloud re-expressed in the virtual EE
+frame (done by `processor.make_labels`). Near-target perturbed poses (1 mm - 1 cm, 0.5 - 5 deg) add
+samples close to the goal for alignment accuracy.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from mt3.errors import ConfigError
+from mt3.geometry import se3, so3
+from mt3.policies.bc.processor import perturb_pose, random_unit_vectors
+
+
+def linear_trajectory(T_world_start: np.ndarray, T_world_goal: np.ndarray, spacing_m: float = 0.01) -> np.ndarray:
+    """Waypoints (M, 4, 4) from start to goal, M >= 2, equally spaced, spacing <= spacing_m."""
+    if spacing_m <= 0:
+        raise ConfigError(f"spacing_m must be > 0, got {spacing_m}")
+    dist = float(se3.translation_distance(T_world_start, T_world_goal))
+    n = max(1, int(np.ceil(dist / spacing_m - 1e-9)))
+    out = se3.interpolate(T_world_start, T_world_goal, np.arange(n + 1) / n)
+    out[-1] = T_world_goal
+    return out
+
+
+def sample_start_poses(
+    T_world_goal: np.ndarray,
+    n: int,
+    lo: tuple[float, float, float],
+    hi: tuple[float, float, float],
+    max_rot_rad: float,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """n start poses (n, 4, 4): positions uniform in the world-frame cuboid [lo, hi]; orientations are
+    the goal's rotated (in the world frame) about a random axis by an angle uniform in [0, max_rot_rad]."""
+    positions = rng.uniform(np.asarray(lo), np.asarray(hi), size=(n, 3))
+    omega = random_unit_vectors(n, rng) * rng.uniform(0.0, max_rot_rad, size=(n, 1))
+    R = np.einsum("nij,jk->nik", so3.exp(omega), T_world_goal[:3, :3])
+    return se3.make(R, positions)
+
+
+def alignment_trajectories(
+    T_world_goal: np.ndarray,
+    n: int,
+    rng: np.random.Generator,
+    lo: tuple[float, float, float] = (0.25, -0.40, 0.15),
+    hi: tuple[float, float, float] = (0.55, 0.40, 0.95),
+    spacing_m: float = 0.01,
+    max_rot_rad: float = np.deg2rad(45.0),
+) -> list[np.ndarray]:
+    """n linear trajectories, each (M_j, 4, 4), from random starts in the cuboid to the goal (4, 4)."""
+    starts = sample_start_poses(T_world_goal, n, lo, hi, max_rot_rad, rng)
+    return [linear_trajectory(T_start, T_world_goal, spacing_m) for T_start in starts]
+
+
+def near_target_poses(
+    T_world_goal: np.ndarray,
+    n: int,
+    trans_range_m: tuple[float, float],
+    rot_range_rad: tuple[float, float],
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """n poses (n, 4, 4) perturbed from the goal by trans_range_m metres and rot_range_rad radians."""
+    return np.stack([perturb_pose(T_world_goal, trans_range_m, rot_range_rad, rng) for _ in range(n)])

@@ -1,0 +1,151 @@
+"""Configuration of the behavioural-cloning baselines (MT-ACT+, BC-BC, BC-Ret, Ret-BC).
+
+One `BCConfig` describes one BC policy: what it is trained on (`phase`), the data processing,
+the augmentation, the network and the optimiser. Defaults are the small CPU recipe (a quick suite of
+~6 skills x 1-5 demos trains in well under 20 min on 2 cores); the paper's sizes are noted per field.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any, Literal
+
+from mt3.errors import ConfigError
+
+BCPhaseName = Literal["alignment", "interaction", "full"]
+PHASES: tuple[str, ...] = ("alignment", "interaction", "full")
+
+# Which BC policies each method trains (method -> {role: phase}).
+METHOD_PHASES: dict[str, dict[str, str]] = {
+    "mtact": {"policy": "full"},
+    "bc-bc": {"alignment": "alignment", "interaction": "interaction"},
+    "bc-ret": {"alignment": "alignment"},
+    "ret-bc": {"interaction": "interaction"},
+}
+
+
+def _default_pointnet() -> dict[str, Any]:
+    # Fields of mt3.perception.models.pointnet2.PointNet2Config, scaled down for the CPU.
+    return {
+        "n_points": 256,
+        "sa_npoints": [64, 16],
+        "sa_radii": [0.05, 0.15],
+        "sa_nsamples": [16, 16],
+        "sa_mlps": [[32, 32, 64], [64, 64, 128]],
+        "global_dim": 128,
+    }
+
+
+@dataclass
+class BCConfig:
+    """One BC policy: data, augmentation, network and training settings.
+
+    phase: "alignment" (synthetic linear trajectories to each demo's first EE pose), "interaction"
+    (the demonstrations), or "full" (MT-ACT+: alignment joined to interaction).
+    """
+
+    phase: str = "interaction"
+    # --- data processing (paper: 1 cm spacing, k=3, history 10) ---
+    spacing_m: float = 0.01
+    rot_spacing_rad: float = 0.1  # also keep a waypoint after this much rotation (rotation-only motions)
+    chunk: int = 3
+    history: int = 10
+    n_points: int = 256  # points per observation fed to PointNet++
+    cloud_voxel_m: float = 0.005
+    # --- synthetic alignment data ---
+    trajectories_per_demo: int = 20  # paper: 1,000
+    start_lo: tuple[float, float, float] = (0.25, -0.40, 0.15)  # 30 x 80 x 80 cm cuboid (world, m)
+    start_hi: tuple[float, float, float] = (0.55, 0.40, 0.95)
+    start_max_rot_deg: float = 45.0  # start orientation: the target's, rotated by up to this angle
+    near_target_trans_m: tuple[float, float] = (0.001, 0.01)  # paper: 1 mm - 1 cm
+    near_target_rot_deg: tuple[float, float] = (0.5, 5.0)  # paper: 0.5 - 5 deg
+    # --- augmentation ---
+    n_clusters: int = 10  # paper: FPS 10 cluster centres, drop 4
+    n_drop_clusters: int = 4
+    drop_prob: float = 0.5  # probability a sample gets the cluster masking
+    point_noise_m: float = 0.002
+    history_noise_m: float = 0.001
+    history_noise_rad: float = 0.01
+    perturb_trans_m: float = 0.009  # interaction samples only (paper: 0.9 cm, 5 deg)
+    perturb_rot_deg: float = 5.0
+    # --- network (ACT-style transformer CVAE, FiLM on PointNet++ features) ---
+    text_dim: int = 384  # MiniLM (the paper uses CLIP)
+    d_model: int = 128
+    n_heads: int = 4
+    enc_layers: int = 2
+    dec_layers: int = 1
+    vae_enc_layers: int = 1
+    dim_feedforward: int = 256
+    dropout: float = 0.1
+    latent_dim: int = 16
+    pointnet: dict[str, Any] = field(default_factory=_default_pointnet)
+    # --- loss / optimiser ---
+    kl_weight: float = 10.0
+    lr: float = 3e-4
+    weight_decay: float = 1e-4
+    batch_size: int = 32
+    steps: int = 2000
+    grad_clip: float = 5.0
+    seed: int = 0
+    log_every: int = 25
+    checkpoint_every: int = 500
+
+    def __post_init__(self) -> None:
+        if self.phase not in PHASES:
+            raise ConfigError(f"BCConfig.phase={self.phase!r}; choose one of {', '.join(PHASES)}")
+        positive = ("spacing_m", "rot_spacing_rad", "chunk", "history", "n_points", "cloud_voxel_m",
+                    "d_model", "n_heads", "enc_layers", "dec_layers", "vae_enc_layers", "dim_feedforward",
+                    "latent_dim", "lr", "batch_size", "steps", "text_dim", "log_every", "checkpoint_every")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"BCConfig.{name} must be > 0, got {getattr(self, name)!r}")
+        if self.trajectories_per_demo < 0:
+            raise ConfigError("BCConfig.trajectories_per_demo must be >= 0")
+        if self.d_model % self.n_heads:
+            raise ConfigError(f"BCConfig.d_model={self.d_model} must be divisible by n_heads={self.n_heads}")
+        if not 0 <= self.n_drop_clusters < self.n_clusters:
+            raise ConfigError("BCConfig needs 0 <= n_drop_clusters < n_clusters")
+        if not 0.0 <= self.drop_prob <= 1.0 or not 0.0 <= self.dropout < 1.0:
+            raise ConfigError("BCConfig.drop_prob must be in [0, 1] and dropout in [0, 1)")
+        self.start_lo = tuple(float(v) for v in self.start_lo)  # type: ignore[assignment]
+        self.start_hi = tuple(float(v) for v in self.start_hi)  # type: ignore[assignment]
+        if len(self.start_lo) != 3 or len(self.start_hi) != 3 or any(
+            lo >= hi for lo, hi in zip(self.start_lo, self.start_hi)
+        ):
+            raise ConfigError(f"BCConfig start cuboid needs lo < hi per axis, got {self.start_lo}, {self.start_hi}")
+        for name in ("near_target_trans_m", "near_target_rot_deg"):
+            lo, hi = (float(v) for v in getattr(self, name))
+            if not 0 <= lo <= hi:
+                raise ConfigError(f"BCConfig.{name} must be (lo, hi) with 0 <= lo <= hi")
+            setattr(self, name, (lo, hi))
+        for name in ("point_noise_m", "history_noise_m", "history_noise_rad", "perturb_trans_m",
+                     "perturb_rot_deg", "kl_weight", "weight_decay", "start_max_rot_deg"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"BCConfig.{name} must be >= 0")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> BCConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise ConfigError(f"unknown BCConfig keys {sorted(unknown)}; known keys: {sorted(known)}")
+        return cls(**data)
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps(self.to_dict(), indent=2))
+
+    @classmethod
+    def load(cls, path: str | Path) -> BCConfig:
+        try:
+            data = json.loads(Path(path).read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ConfigError(f"cannot read BC config {path}: {exc}") from exc
+        return cls.from_dict(data)
+
+    def replace(self, **changes: Any) -> BCConfig:
+        return BCConfig.from_dict({**self.to_dict(), **changes})
+

@@ -1,0 +1,202 @@
+"""Training loop for the BC baselines: `train(method, store, out, config)`.
+
+Layout of `out` (a method checkpoint directory, what the factories' `checkpoint=` takes):
+  method.json           {"method", "policies": {role: "<role>.pt"}, "skills": {skill: object_name}, ...}
+  <role>.pt             final weights (BCModel checkpoint), role in alignment | interaction | policy
+  <role>/last.pt        training state for resuming (weights, optimiser, step, RNG)
+  <role>/loss.csv       one row per `log_every` steps
+Picks CUDA when available. Resumes from `<role>/last.pt` when present (same config required).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import torch
+
+from mt3.errors import ConfigError, ModelError
+from mt3.policies.bc.config import METHOD_PHASES, BCConfig
+from mt3.policies.bc.dataset import BCDataset, DemoSource
+from mt3.policies.bc.model import LOSS_TERMS, BCModel
+
+METHOD_FILE = "method.json"
+CSV_FIELDS = ("step", "total", *LOSS_TERMS, "kl", "lr", "elapsed_s")
+
+
+def default_device() -> torch.device:
+    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+
+
+def load_sources(store: Any, demo_ids: Sequence[str] | None = None, voxel_size: float = 0.005) -> list[DemoSource]:
+    """DemoSources for `demo_ids` (default: every demo in the store, sorted by id)."""
+    ids = sorted(store.list()) if demo_ids is None else list(demo_ids)
+    if not ids:
+        raise ConfigError("the demo store is empty; record demos first (mt3 demos ...)")
+    return [DemoSource.from_demo(store.get(i), voxel_size) for i in ids]
+
+
+def build_dataset(sources: Sequence[DemoSource], config: BCConfig, embedder: Any, seed: int) -> BCDataset:
+    """Embed the distinct descriptions and build the samples for `config.phase`."""
+    texts = sorted({s.description for s in sources})
+    emb = np.asarray(embedder.embed(texts), dtype=np.float32).reshape(len(texts), -1)
+    if emb.shape[1] != config.text_dim:
+        raise ConfigError(f"text embedder gives {emb.shape[1]}-d vectors but config.text_dim={config.text_dim}")
+    return BCDataset(sources, config, emb, texts, np.random.default_rng(seed))
+
+
+def _lr(config: BCConfig, step: int) -> float:
+    warmup = min(100, config.steps // 10)
+    if step < warmup:
+        return config.lr * (step + 1) / warmup
+    progress = (step - warmup) / max(1, config.steps - warmup)
+    return config.lr * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * progress)))
+
+
+def _to_device(batch: dict[str, np.ndarray], device: torch.device) -> dict[str, torch.Tensor]:
+    return {k: torch.as_tensor(v, device=device) for k, v in batch.items()}
+
+
+def train_policy(dataset: BCDataset, out_dir: Path, *, device: torch.device | None = None, resume: bool = True,
+                 progress: bool = True, metadata: dict[str, Any] | None = None, label: str = "") -> BCModel:
+    """Train one BCModel on `dataset` (its config sets steps, batch, lr). Writes `out_dir/last.pt`
+    and `out_dir/loss.csv`; returns the trained model (eval mode, CPU)."""
+    config = dataset.config
+    device = device or default_device()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed)
+    model = BCModel(config)
+    raw_actions, raw_history = dataset.raw_labels(rng.permutation(len(dataset))[:20000])
+    model.action_norm.fit(raw_actions)
+    model.history_norm.fit(raw_history)
+    model.to(device)
+    optim = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    step = 0
+    state_path, csv_path = out_dir / "last.pt", out_dir / "loss.csv"
+    if resume and state_path.is_file():
+        step = _load_state(state_path, model, optim, rng, config)
+    elif csv_path.exists():
+        csv_path.unlink()
+    new_csv = not csv_path.exists()
+    t0 = time.perf_counter()
+    with csv_path.open("a", newline="") as fh, _progress(progress) as bar:
+        writer = csv.DictWriter(fh, fieldnames=CSV_FIELDS)
+        if new_csv:
+            writer.writeheader()
+        task = bar.add_task(label or config.phase, total=config.steps, completed=step, loss="") if bar else None
+        model.train()
+        while step < config.steps:
+            lr = _lr(config, step)
+            for group in optim.param_groups:
+                group["lr"] = lr
+            idx = rng.integers(0, len(dataset), size=config.batch_size)
+            loss, logs = model.loss(_to_device(dataset.batch(idx, rng), device))
+            optim.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), config.grad_clip)
+            optim.step()
+            step += 1
+            if not math.isfinite(logs["total"]):
+                raise ModelError(f"BC training diverged at step {step} (loss {logs['total']}); lower lr")
+            if step % config.log_every == 0 or step == config.steps:
+                writer.writerow({"step": step, **{k: round(logs[k], 6) for k in ("total", *LOSS_TERMS, "kl")},
+                                 "lr": lr, "elapsed_s": round(time.perf_counter() - t0, 2)})
+                fh.flush()
+            if step % config.checkpoint_every == 0 or step == config.steps:
+                _save_state(state_path, model, optim, rng, step, metadata)
+            if bar is not None:
+                bar.update(task, completed=step, loss=f"{logs['total']:.3f}")
+    return model.cpu().eval()
+
+
+def _progress(enabled: bool):
+    from contextlib import nullcontext
+
+    if not enabled:
+        return nullcontext(None)
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                    TextColumn("loss {task.fields[loss]}"), TimeRemainingColumn())
+
+
+def _save_state(path: Path, model: BCModel, optim: torch.optim.Optimizer, rng: np.random.Generator,
+                step: int, metadata: dict[str, Any] | None) -> None:
+    payload = {"step": step, "config": json.dumps(model.config.to_dict()), "model": model.state_dict(),
+               "optim": optim.state_dict(), "rng": json.dumps(rng.bit_generator.state),
+               "torch_rng": torch.get_rng_state(), "metadata": json.dumps(metadata or {})}
+    tmp = path.with_suffix(".tmp")
+    torch.save(payload, tmp)
+    tmp.replace(path)
+
+
+def _load_state(path: Path, model: BCModel, optim: torch.optim.Optimizer, rng: np.random.Generator,
+                config: BCConfig) -> int:
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise ModelError(f"cannot resume from {path}: {exc}; delete it to start over") from exc
+    if json.loads(payload["config"]) != json.loads(json.dumps(config.to_dict())):
+        raise ModelError(f"{path} was written with another BC config; delete {path.parent} or use resume=False")
+    model.load_state_dict(payload["model"])
+    optim.load_state_dict(payload["optim"])
+    rng.bit_generator.state = json.loads(payload["rng"])
+    torch.set_rng_state(payload["torch_rng"])
+    return int(payload["step"])
+
+
+def train(method: str, store: Any, out: str | Path, config: BCConfig | None = None, *,
+          demo_ids: Sequence[str] | None = None, embedder: Any = None, resume: bool = True,
+          device: str | torch.device | None = None, progress: bool = True) -> Path:
+    """Train every BC policy of `method` (mtact | bc-bc | bc-ret | ret-bc) on the store's demos.
+
+    config: the shared recipe (its `phase` is set per policy). Returns the method directory `out`,
+    which `make_policy(method, store, checkpoint=out)` loads.
+    """
+    if method not in METHOD_PHASES:
+        raise ConfigError(f"unknown BC method {method!r}; choose one of {', '.join(METHOD_PHASES)}")
+    base = config or BCConfig()
+    if embedder is None:
+        from mt3.retrieval.text_embedding import TextEmbedder
+
+        embedder = TextEmbedder()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    sources = load_sources(store, demo_ids, base.cloud_voxel_m)
+    skills = {s.skill: s.object_name for s in sources}
+    descriptions: dict[str, list[str]] = {}
+    for s in sources:
+        descriptions.setdefault(s.skill, [])
+        if s.description not in descriptions[s.skill]:
+            descriptions[s.skill].append(s.description)
+    dev = torch.device(device) if device is not None else default_device()
+    policies: dict[str, str] = {}
+    for role, phase in METHOD_PHASES[method].items():
+        cfg = base.replace(phase=phase)
+        meta = {"method": method, "role": role, "n_demos": len(sources), "skills": skills}
+        dataset = build_dataset(sources, cfg, embedder, cfg.seed)
+        model = train_policy(dataset, out / role, device=dev, resume=resume, progress=progress, metadata=meta,
+                             label=f"{method}:{role} ({len(dataset)} samples)")
+        model.save(out / f"{role}.pt", metadata={**meta, "n_samples": len(dataset)})
+        policies[role] = f"{role}.pt"
+    info = {"method": method, "policies": policies, "skills": skills, "descriptions": descriptions,
+            "n_demos": len(sources), "config": base.to_dict()}
+    (out / METHOD_FILE).write_text(json.dumps(info, indent=2))
+    return out
+
+
+def read_method_dir(path: str | Path, method: str) -> dict[str, Any]:
+    """method.json of a trained method directory; ModelError if missing or for another method."""
+    file = Path(path) / METHOD_FILE
+    if not file.is_file():
+        raise ModelError(f"{path} holds no trained BC policy ({METHOD_FILE} missing); run "
+                         f"`mt3 train --method {method} --store STORE --out {path}` first")
+    info = json.loads(file.read_text())
+    if info.get("method") != method:
+        raise ModelError(f"{path} was trained for method {info.get('method')!r}, not {method!r}")
+    return info
