@@ -57,7 +57,7 @@ def subsample_indices(
     for i in range(1, T.shape[0]):
         last = T[keep[-1]]
         moved = se3.translation_distance(last, T[i]) >= spacing_m - 1e-12
-        turned = se3.rotation_distance(last, T[i]) >= rot_spacing_rad
+        turned = se3.rotation_distance(last, T[i]) >= rot_spacing_rad - 1e-9
         if g[i] != g[i - 1]:
             if keep[-1] != i - 1:
                 keep.append(i - 1)
