@@ -1,0 +1,144 @@
+"""Decision latency of MT3: language + hierarchical retrieval + pose estimation, per store size.
+
+Times `PhasedPolicy.reset` of the MT3 policy (skill matching, ground-truth segmentation and
+back-projection, geometry embedding, skill-filtered cosine search, reading the retrieved demo,
+registration and trajectory transfer); rendering and motion planning are excluded.
+Demos are synthetic: ray-cast RGB-D of box / prism objects (about 2,000 object pixels) at random
+4-DoF poses, spread over many micro skills, in a fresh DemoStore per size.
+
+    .venv/bin/python benchmarks/decision_latency.py --sizes 10 1000 10000 --queries 30
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from synthetic_rgbd import Camera, box_object, cylinder_object, make_demo, make_observation  # noqa: E402
+
+from mt3.api import default_components  # noqa: E402
+from mt3.data.demo import Demo  # noqa: E402
+from mt3.data.store import DemoStore  # noqa: E402
+from mt3.geometry import se3  # noqa: E402
+from mt3.policies.mt3 import make_mt3_policy  # noqa: E402
+from mt3.retrieval.language import describe  # noqa: E402
+
+VERBS = ["pick up", "open", "close", "push", "press", "lift", "twist", "shake", "pull", "reorient"]
+NOUNS = ["mug", "box", "drawer", "bowl", "kettle", "bottle", "jar", "toaster", "lamp", "shoe", "plate", "pan",
+         "tray", "shelf", "knob", "button", "cup", "can", "teapot", "basket"]
+CAMERA = Camera(width=320, height=240, f=330.0)
+
+
+def _skills(n: int) -> list[str]:
+    verbs = [v for v in VERBS if v != "lift"]  # "lift X" is a synonym of "pick up X"
+    return [f"{v} {o}" for o in NOUNS for v in verbs][:n]
+
+
+def _instances() -> list:
+    return [box_object((0.08, 0.06, 0.07)), box_object((0.12, 0.08, 0.10)), box_object((0.07, 0.07, 0.15)),
+            box_object((0.16, 0.10, 0.06)), cylinder_object(0.04, 0.12), cylinder_object(0.055, 0.09)]
+
+
+def _random_pose(rng: np.random.Generator) -> np.ndarray:
+    return se3.make_4dof(rng.uniform(0.52, 0.68), rng.uniform(-0.12, 0.12), 0.0, rng.uniform(-np.pi / 4, np.pi / 4))
+
+
+def build_store(path: Path, n_demos: int, rng: np.random.Generator, encoder, pool_size: int = 48):
+    """A store of n_demos over max(2, n_demos // 50) skills; scenes come from a pool of rendered demos."""
+    skills = _skills(max(2, min(len(VERBS[:-1]) * len(NOUNS), n_demos // 50)))
+    instances = _instances()
+    pool = []
+    for i in range(pool_size):
+        parts = instances[i % len(instances)]
+        T = _random_pose(rng)
+        demo = make_demo("pick up mug", "mug", parts, T, CAMERA)
+        pool.append((parts, T, demo, encoder.encode(demo.points_world())))
+    store = DemoStore(path)
+    rows, embs, keys = [], [], []
+    for i in range(n_demos):
+        skill = skills[i % len(skills)]
+        parts, T, base, emb = pool[(i // len(skills) + i) % pool_size]
+        noun = skill.split()[-1]
+        demo = Demo(description=describe(skill), skill=skill, object_name=noun, rgb=base.rgb,
+                    depth=base.depth, mask=base.mask, K=base.K, T_world_cam=base.T_world_cam,
+                    T_world_ee=base.T_world_ee, gripper=base.gripper, metadata={"source": "bench"})
+        rows.append(demo)
+        embs.append(emb)
+        keys.append((skill, (i // len(skills) + i) % pool_size))
+        if len(rows) == 500 or i == n_demos - 1:
+            store.add_many(rows, embeddings=embs, encoder=encoder.name)
+            rows, embs = [], []
+    return store, skills, pool, keys
+
+
+def run(sizes: list[int], n_queries: int, seed: int) -> list[dict]:
+    components = default_components()
+    encoder = components["encoder"]
+    results = []
+    for n in sizes:
+        rng = np.random.default_rng(seed)
+        with tempfile.TemporaryDirectory() as tmp:
+            t = time.perf_counter()
+            store, skills, pool, keys = build_store(Path(tmp) / "store", n, rng, encoder)
+            build_s = time.perf_counter() - t
+            policy = make_mt3_policy(store, **components)
+            stored = sorted(set(keys))
+            queries = []
+            for q in range(n_queries + 1):
+                skill, p = stored[rng.integers(len(stored))]
+                parts, T_demo, _, _ = pool[p]
+                T_delta = se3.make_4dof(*rng.uniform(-0.03, 0.03, 2), 0.0, rng.uniform(-0.3, 0.3))
+                scene = {skill.split()[-1]: (parts, T_delta @ T_demo),
+                         "distractor_0": (box_object((0.05, 0.05, 0.05), False), se3.make_4dof(0.45, 0.3, 0.0, 0.3))}
+                queries.append((describe(skill), make_observation(scene, CAMERA), T_delta))
+            decision, stages, failures, errors = [], {}, 0, []
+            for q, (command, obs, T_delta) in enumerate(queries):
+                t = time.perf_counter()
+                try:
+                    plan = policy.reset(obs, command)
+                except Exception:  # noqa: BLE001 - counted and reported
+                    failures += 1
+                    continue
+                dt = time.perf_counter() - t
+                if q == 0:
+                    continue  # warm-up (first search loads the store's embedding mirror)
+                decision.append(dt)
+                errors.append(float(se3.translation_distance(plan.T_delta, T_delta)))
+                for k, v in plan.timings.items():
+                    stages.setdefault(k, []).append(v)
+            ms = np.array(decision) * 1000
+            row = {"n_demos": n, "n_skills": len(skills), "queries": len(ms), "failures": failures,
+                   "median_ms": float(np.median(ms)), "p90_ms": float(np.percentile(ms, 90)),
+                   "stage_median_ms": {k: float(np.median(v) * 1000) for k, v in stages.items()},
+                   "median_T_delta_error_mm": float(np.median(errors) * 1000), "build_store_s": build_s}
+            results.append(row)
+            print(json.dumps(row), flush=True)
+    return results
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[10, 1000, 10000])
+    parser.add_argument("--queries", type=int, default=30)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", type=Path, default=None, help="also write the results here")
+    args = parser.parse_args()
+    results = run(args.sizes, args.queries, args.seed)
+    stage_names = ["language", "segment", "embed", "retrieve", "pose"]
+    print("\n| demos | skills | median ms | p90 ms | " + " | ".join(f"{s} ms" for s in stage_names) + " | failures |")
+    print("|---:|---:|---:|---:|" + "---:|" * len(stage_names) + "---:|")
+    for r in results:
+        st = " | ".join(f"{r['stage_median_ms'].get(s, float('nan')):.1f}" for s in stage_names)
+        print(f"| {r['n_demos']} | {r['n_skills']} | {r['median_ms']:.1f} | {r['p90_ms']:.1f} | {st} | {r['failures']} |")
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,26 @@
+"""MT3 (Ret-Ret): retrieval-based alignment then retrieval-based interaction, retrieving once."""
+from __future__ import annotations
+
+from typing import Any
+
+from mt3.policies.base import PhasedPolicy
+from mt3.policies.retrieval_phases import ReplayInteraction, RetrievalAlignment, _DemoCache
+from mt3.retrieval.hierarchical import HierarchicalRetriever
+
+
+def make_mt3_policy(store: Any, *, checkpoint: Any = None, encoder: Any = None, estimator: Any = None,
+                    segmenter: Any = None, k: int = 5, **matcher_options: Any) -> PhasedPolicy:
+    """The MT3 policy over `store`. Components left None come from `mt3.api.default_components()`.
+
+    checkpoint: unused (MT3 trains nothing per task); accepted for the shared factory signature.
+    matcher_options: SkillMatcher options (threshold, margin, embedder).
+    """
+    del checkpoint
+    from mt3.api import default_components
+
+    defaults = default_components(encoder=encoder, estimator=estimator, segmenter=segmenter)
+    demos = _DemoCache(store)
+    retriever = HierarchicalRetriever(store, defaults["encoder"], **matcher_options)
+    alignment = RetrievalAlignment(store, segmenter=defaults["segmenter"], encoder=defaults["encoder"],
+                                   estimator=defaults["estimator"], retriever=retriever, k=k, demos=demos)
+    return PhasedPolicy("mt3", alignment, ReplayInteraction(store, demos=demos), closed_loop=False)

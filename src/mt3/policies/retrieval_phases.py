@@ -1,0 +1,163 @@
+"""The retrieval-based phases (paper, Methods "Retrieval-based alignment and interaction").
+
+`RetrievalStep` runs once per episode: language -> micro skill -> target noun -> segmentation ->
+live object cloud (world frame) -> geometry embedding -> best demo of that skill.
+`RetrievalAlignment` then estimates `T_delta` (demo object -> live object) and moves the demo's first
+EE pose with it; the robot reaches that pose by motion planning (`Action(mode="plan")`).
+`ReplayInteraction` replays the demo's EE-frame motion open loop from the pose actually reached,
+with the demo's gripper states. MT3 (Ret-Ret) uses both; BC-Ret uses only the replay.
+"""
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from mt3.data.demo import Demo
+from mt3.policies.base import Action, Plan
+from mt3.policies.transfer import ee_frame_deltas, replay_targets, transfer_alignment
+from mt3.retrieval.hierarchical import HierarchicalRetriever
+from mt3.robot.protocol import Observation
+
+
+class _DemoCache:
+    """Keeps the last few demos read from the store (both phases read the same one per episode)."""
+
+    def __init__(self, store: Any, size: int = 4):
+        self.store, self.size = store, size
+        self._demos: dict[str, Demo] = {}
+
+    def get(self, demo_id: str) -> Demo:
+        if demo_id not in self._demos:
+            if len(self._demos) >= self.size:
+                self._demos.pop(next(iter(self._demos)))
+            self._demos[demo_id] = self.store.get(demo_id)
+        return self._demos[demo_id]
+
+
+class RetrievalStep:
+    """Hierarchical retrieval from one observation; fills `plan` (skill, object, demo, top-k, timings).
+
+    segmenter: `segment(observation, object_name) -> (H, W) bool`. encoder: a GeometryEncoder.
+    voxel_size: metres, the live cloud's downsampling (match the store's). k: top-k kept for diagnostics.
+    """
+
+    def __init__(self, store: Any, *, segmenter: Any, encoder: Any, retriever: HierarchicalRetriever | None = None,
+                 k: int = 5, voxel_size: float | None = None, demos: _DemoCache | None = None):
+        self.store = store
+        self.segmenter = segmenter
+        self.encoder = encoder
+        self.retriever = retriever or HierarchicalRetriever(store, encoder)
+        self.k = int(k)
+        self.voxel_size = float(voxel_size if voxel_size is not None else getattr(store, "voxel_size", 0.005))
+        self.demos = demos or _DemoCache(store)
+
+    def run(self, observation: Observation, command: str, plan: Plan) -> Demo:
+        """Retrieve the demo for `command` in this scene; raises UnknownSkillError, SegmentationFailed, RetrievalFailed."""
+        from mt3.perception.rgbd import object_points_world
+
+        timings = plan.timings
+        t = time.perf_counter()
+        match = self.retriever.match(command)
+        plan.skill = match.skill
+        plan.object_name = self.retriever.object_name(match.skill)
+        plan.extras.update(match_method=match.method, match_score=float(match.score))
+        timings["language"] = time.perf_counter() - t
+
+        t = time.perf_counter()
+        mask = self.segmenter.segment(observation, plan.object_name)
+        points_live = object_points_world(observation, mask, voxel_size=self.voxel_size)
+        plan.points_live_world = points_live
+        timings["segment"] = time.perf_counter() - t
+
+        t = time.perf_counter()
+        embedding = self.encoder.encode(points_live)
+        timings["embed"] = time.perf_counter() - t
+
+        t = time.perf_counter()
+        plan.topk = self.retriever.rank(match.skill, embedding, self.k)
+        plan.demo_id, plan.score = plan.topk[0]
+        demo = self.demos.get(plan.demo_id)
+        timings["retrieve"] = time.perf_counter() - t
+        plan.extras.update(demo_description=demo.description, demo_object_name=demo.object_name,
+                           n_live_points=int(points_live.shape[0]))
+        return demo
+
+
+class RetrievalAlignment:
+    """Ret alignment: retrieve, estimate T_delta, plan to `T_delta @ T_world_ee_demo[0]`.
+
+    estimator: a PoseEstimator; its RegistrationFailed propagates from `reset`, before any motion.
+    The rotation centre of the 4-DoF estimate is the demo's first EE position (the gripper tip).
+    """
+
+    def __init__(self, store: Any, *, segmenter: Any, encoder: Any, estimator: Any,
+                 retriever: HierarchicalRetriever | None = None, k: int = 5, voxel_size: float | None = None,
+                 demos: _DemoCache | None = None):
+        self.retrieval = RetrievalStep(store, segmenter=segmenter, encoder=encoder, retriever=retriever, k=k,
+                                       voxel_size=voxel_size, demos=demos)
+        self.estimator = estimator
+        self._target: Action | None = None
+
+    def reset(self, observation: Observation, command: str, plan: Plan) -> None:
+        self._target = None
+        t0 = time.perf_counter()
+        demo = self.retrieval.run(observation, command, plan)
+        t = time.perf_counter()
+        points_demo = self.retrieval.store.points(plan.demo_id)
+        center = demo.T_world_ee[0, :3, 3].copy()
+        estimate = self.estimator.estimate(points_demo, plan.points_live_world, rotation_center=center)
+        plan.timings["pose"] = time.perf_counter() - t
+        plan.T_delta = np.asarray(estimate.T_delta, dtype=np.float64)
+        plan.fitness, plan.inlier_rmse = float(estimate.fitness), float(estimate.inlier_rmse)
+        plan.T_world_ee_align = transfer_alignment(plan.T_delta, demo.T_world_ee[0])
+        plan.extras["rotation_center"] = center.tolist()
+        plan.timings["decision"] = time.perf_counter() - t0
+        self._target = Action(plan.T_world_ee_align.copy(), float(demo.gripper[0]), mode="plan")
+
+    def act(self, observation: Observation) -> Action | None:
+        """The alignment pose once (reach it by motion planning), then None."""
+        action, self._target = self._target, None
+        return action
+
+
+class ReplayInteraction:
+    """Ret interaction: replay the demo's EE-frame deltas open loop from the pose reached, with its gripper.
+
+    Uses `plan.demo_id` when an alignment phase retrieved one (Ret-Ret); otherwise `retrieval`
+    (a RetrievalStep, for BC-Ret) retrieves the demo from the current observation.
+    """
+
+    def __init__(self, store: Any, *, retrieval: RetrievalStep | None = None, demos: _DemoCache | None = None):
+        self.store = store
+        self.retrieval = retrieval
+        self.demos = demos or (retrieval.demos if retrieval is not None else _DemoCache(store))
+        self._targets = np.zeros((0, 4, 4))
+        self._gripper = np.zeros(0)
+        self._i = 0
+
+    def reset(self, observation: Observation, command: str, plan: Plan) -> None:
+        if plan.demo_id is not None:
+            demo = self.demos.get(plan.demo_id)
+        elif self.retrieval is not None:
+            demo = self.retrieval.run(observation, command, plan)
+        else:
+            from mt3.errors import RetrievalFailed
+
+            raise RetrievalFailed("ReplayInteraction needs plan.demo_id from a retrieval alignment phase, "
+                                  "or a RetrievalStep to retrieve the demo itself")
+        T_start = np.asarray(observation.T_world_ee, dtype=np.float64)
+        self._targets = replay_targets(T_start, ee_frame_deltas(demo.T_world_ee))
+        self._gripper = np.asarray(demo.gripper, dtype=np.float64)
+        self._i = 1
+        plan.extras["replay_start"] = T_start.tolist()
+        plan.extras["replay_steps"] = int(len(self._targets) - 1)
+
+    def act(self, observation: Observation) -> Action | None:
+        """The next replay target with the demo's gripper state at that step; done=True on the last."""
+        if self._i >= len(self._targets):
+            return None
+        i = self._i
+        self._i += 1
+        return Action(self._targets[i].copy(), float(self._gripper[i]), "servo", done=i == len(self._targets) - 1)

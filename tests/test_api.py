@@ -1,0 +1,103 @@
+"""The public API: `MT3(store).add_demo / plan / policy / skills`, driven on a non-simulated Robot."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from synthetic_rgbd import box_object, make_demo, make_observation  # noqa: E402
+
+from mt3 import MT3, DemoStore  # noqa: E402
+from mt3.errors import InvalidDemo  # noqa: E402
+from mt3.eval.rollout import run_policy  # noqa: E402
+from mt3.geometry import se3  # noqa: E402
+from mt3.policies.base import Policy  # noqa: E402
+from mt3.robot.protocol import MotionReport, Observation, Robot  # noqa: E402
+
+DRAWER = box_object((0.10, 0.20, 0.12))
+T_DEMO = se3.make_4dof(0.62, 0.0, 0.0, 0.1)
+
+
+class KinematicRobot:
+    """A Robot with a perfect controller over a static synthetic scene (the EE moves exactly as commanded)."""
+
+    control_hz = 30.0
+
+    def __init__(self, scene):
+        self.scene = scene
+        self.T_world_ee = se3.make(np.diag([1.0, -1.0, -1.0]), [0.3, 0.0, 0.5])
+        self.grip = 0.0
+        self.trace: list[tuple[str, np.ndarray]] = []
+
+    def ee_pose(self) -> np.ndarray:
+        return self.T_world_ee.copy()
+
+    def servo(self, T_world_ee: np.ndarray) -> None:
+        self.T_world_ee = np.array(T_world_ee)
+        self.trace.append(("servo", self.T_world_ee))
+
+    def gripper(self, command: str) -> None:
+        self.grip = 1.0 if command == "close" else 0.0
+        self.trace.append((command, self.T_world_ee))
+
+    def capture(self) -> Observation:
+        obs = make_observation(self.scene, T_world_ee=self.T_world_ee)
+        obs.gripper = self.grip
+        return obs
+
+    def plan_to(self, T_world_ee: np.ndarray) -> MotionReport:
+        self.T_world_ee = np.array(T_world_ee)
+        self.trace.append(("plan", self.T_world_ee))
+        return MotionReport(0.0, 0.0, 2, self.T_world_ee.copy())
+
+
+@pytest.fixture()
+def mt3(tmp_path: Path) -> MT3:
+    m = MT3(DemoStore(tmp_path / "store"))
+    m.add_demo(make_demo("open drawer", "drawer", DRAWER, T_DEMO, description="open the drawer"))
+    return m
+
+
+def test_add_demo_and_skills(mt3: MT3, tmp_path: Path) -> None:
+    assert mt3.skills() == ["open drawer"]
+    demo = make_demo("close drawer", "drawer", DRAWER, T_DEMO)
+    demo_id = mt3.add_demo(demo)
+    assert demo_id in mt3.store and mt3.skills() == ["close drawer", "open drawer"]
+    assert mt3.store.embedding(demo_id) is not None
+    assert mt3.store.encoder(demo_id) == mt3.encoder.name
+    demo.gripper = demo.gripper * 2.0  # invalid: > 1
+    with pytest.raises(InvalidDemo):
+        mt3.add_demo(demo)
+    assert MT3(tmp_path / "store").skills() == ["close drawer", "open drawer"]  # a path works too
+
+
+def test_plan_moves_alignment_with_object(mt3: MT3) -> None:
+    T_true = se3.make_4dof(-0.05, 0.06, 0.0, np.deg2rad(30.0))
+    obs = make_observation({"drawer": (DRAWER, T_true @ T_DEMO)})
+    plan = mt3.plan(obs, "Open the drawer.")
+    demo = mt3.store.get(plan.demo_id)
+    assert plan.skill == "open drawer" and plan.object_name == "drawer"
+    assert se3.translation_distance(plan.T_delta, T_true) < 0.005
+    assert np.rad2deg(se3.rotation_distance(plan.T_delta, T_true)) < 2.0
+    assert se3.translation_distance(plan.T_world_ee_align, T_true @ demo.T_world_ee[0]) < 0.008
+
+
+def test_policy_runs_on_any_robot(mt3: MT3) -> None:
+    T_true = se3.make_4dof(0.04, -0.03, 0.0, np.deg2rad(-15.0))
+    robot = KinematicRobot({"drawer": (DRAWER, T_true @ T_DEMO)})
+    assert isinstance(robot, Robot)
+    policy = mt3.policy()
+    assert isinstance(policy, Policy)
+    rollout = run_policy(policy, robot, "open the drawer")
+    assert rollout.completed, rollout.error
+    demo = mt3.store.get(rollout.plan.demo_id)
+    assert [kind for kind, _ in robot.trace].count("plan") == 1
+    assert robot.trace[0][0] == "plan"
+    assert rollout.n_steps == demo.n  # one planned alignment + N-1 replay steps
+    # The gripper closed once, at the demo's grasp step.
+    closes = [i for i, (kind, _) in enumerate(robot.trace) if kind == "close"]
+    assert len(closes) == 1 and robot.grip == 1.0
+    assert se3.translation_distance(robot.ee_pose(), T_true @ demo.T_world_ee[-1]) < 0.012
