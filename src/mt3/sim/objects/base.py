@@ -112,7 +112,13 @@ class ObjectInstance:
 
     @property
     def footprint_radius(self) -> float:
+        """Radius (m) of a table circle that contains the object (and its open joints)."""
         return float(self.params.footprint_radius)
+
+    @property
+    def footprint_center(self) -> np.ndarray:
+        """(2,) object-frame xy centre of that circle (the origin unless params say otherwise)."""
+        return np.asarray(getattr(self.params, "footprint_center", (0.0, 0.0)), dtype=float)
 
     def builder(self) -> Callable[[mujoco.MjsBody, str], None]:
         """A `SceneObject.build` callable for this instance."""

@@ -29,8 +29,13 @@ class DrawerParams:
     front_rgba: tuple[float, float, float, float]
 
     @property
+    def footprint_center(self) -> tuple[float, float]:
+        """Object-frame xy centre of the footprint (cabinet + fully open drawer)."""
+        return (self.travel / 2 + WALL, 0.0)
+
+    @property
     def footprint_radius(self) -> float:
-        return float(np.hypot(self.depth / 2 + self.travel, self.width / 2)) + 0.02
+        return float(np.hypot(self.depth / 2 + self.travel / 2 + WALL, self.width / 2)) + 0.02
 
     @property
     def front_x(self) -> float:

@@ -1,0 +1,115 @@
+"""Scripted demonstrator: turns a task's object-frame keyframes into an MT3 `Demo`.
+
+Like a human demonstrator for MT3 (paper, Methods): the robot is first brought to the start
+pose of the interaction (teleported by IK; not recorded); there the first RGB-D frame, the
+target mask, K, T_world_cam and the sim state are captured; then the EE poses and gripper
+states are recorded at 30 Hz while the robot servos through the keyframes (linear/slerp
+interpolation at each keyframe's speed). A demo whose rollout fails the task's success
+check raises DemoRejected.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from mt3.data.demo import Demo
+from mt3.errors import DemoRejected, PlanningFailed
+from mt3.geometry import se3
+from mt3.sim.skills import Keyframe
+from mt3.sim.tasks import Episode, Task, make_episode, teleport_arm
+
+ROBOT_NAME = "sawyer+robotiq85"
+MAX_ROT_SPEED = 1.0        # rad/s during interpolation
+MIN_MASK_PIXELS = 50
+
+
+@dataclass
+class ScriptedTrajectory:
+    """World-frame keyframes of one rollout (after the wrist-flip normalisation)."""
+
+    T_world_ee: np.ndarray    # (K, 4, 4)
+    keyframes: list[Keyframe]
+
+
+def world_keyframes(task: Task, T_world_obj: np.ndarray) -> ScriptedTrajectory:
+    """Keyframes mapped to the world; poses turned by pi about the EE z axis when that keeps the
+    wrist nearer its home yaw (a parallel gripper is symmetric, the object frame is not)."""
+    sec = task.secondary.params if task.secondary is not None else None
+    keys = task.skill.demonstrator(task.instance.params, sec)
+    Ts = np.stack([T_world_obj @ k.T_obj_ee for k in keys])
+    # Home EE: fingers close along world x (EE y = world x). Keep EE y within 90 deg of it,
+    # unless an object is held (its grasp fixes the EE frame).
+    if task.secondary is None and Ts[0][0, 1] < 0:
+        Ts = Ts @ se3.make(np.diag([-1.0, -1.0, 1.0]), np.zeros(3))
+    return ScriptedTrajectory(Ts, keys)
+
+
+def _segment(T0: np.ndarray, T1: np.ndarray, speed: float, rate_hz: float) -> np.ndarray:
+    """(n, 4, 4) interpolated poses from T0 (excluded) to T1 (included)."""
+    dist = float(se3.translation_distance(T0, T1))
+    ang = float(se3.rotation_distance(T0, T1))
+    n = max(1, int(np.ceil(max(dist / speed, ang / MAX_ROT_SPEED) * rate_hz)))
+    return se3.interpolate(T0, T1, np.arange(1, n + 1) / n)
+
+
+def execute(episode: Episode, traj: ScriptedTrajectory, record: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Servo through the keyframes from the current pose; returns recorded (T_world_ee (N,4,4), gripper (N,))."""
+    robot, world = episode.robot, episode.world
+    rate = robot.control_hz
+    poses, grips = [world.T_world_ee], [world.gripper_command]
+    T_prev = traj.T_world_ee[0]
+    for T_key, key in zip(traj.T_world_ee, traj.keyframes):
+        for T in _segment(T_prev, T_key, key.speed, rate) if T_key is not traj.T_world_ee[0] else []:
+            robot.servo(T)
+            poses.append(world.T_world_ee)
+            grips.append(world.gripper_command)
+        world.set_gripper(key.gripper)
+        for _ in range(int(round(key.wait * rate))):
+            robot.servo(T_key)
+            poses.append(world.T_world_ee)
+            grips.append(world.gripper_command)
+        T_prev = T_key
+    return np.stack(poses), np.asarray(grips, dtype=np.float64)
+
+
+def go_to_start(episode: Episode, traj: ScriptedTrajectory) -> None:
+    """Teleport the arm (and any held object) to the first keyframe, set its gripper, settle."""
+    task, world, robot = episode.task, episode.world, episode.robot
+    carry = task.secondary.category if task.secondary is not None else None
+    try:
+        teleport_arm(world, robot, traj.T_world_ee[0], carry=carry)
+    except PlanningFailed as exc:
+        raise DemoRejected(f"task {task.id}: start pose unreachable: {exc}") from exc
+    world.set_gripper(traj.keyframes[0].gripper)
+    for _ in range(15):
+        robot.servo(traj.T_world_ee[0])
+
+
+def record_demo(task: Task, rng: np.random.Generator, render: bool = True) -> Demo:
+    """One scripted demonstration of `task` in a fresh random scene. Raises DemoRejected."""
+    t0 = time.perf_counter()
+    seed = int(rng.integers(2**31))
+    episode = make_episode(task, np.random.default_rng(seed), render=render)
+    world = episode.world
+    traj = world_keyframes(task, world.object_pose(task.target))
+    go_to_start(episode, traj)
+    obs = world.capture()
+    mask = obs.masks.get(task.target)
+    if mask is None or int(mask.sum()) < MIN_MASK_PIXELS:
+        raise DemoRejected(f"task {task.id}: target {task.target!r} barely visible "
+                           f"({0 if mask is None else int(mask.sum())} px) from the head camera")
+    sim_state = world.get_state()
+    T_world_ee, gripper = execute(episode, traj)
+    if not task.success(world):
+        raise DemoRejected(f"task {task.id}: scripted rollout failed its success check (scene seed {seed})")
+    return Demo(
+        description=task.description, skill=task.skill.name, object_name=task.target,
+        rgb=obs.rgb, depth=obs.depth, mask=mask, K=obs.K, T_world_cam=obs.T_world_cam,
+        T_world_ee=T_world_ee, gripper=gripper, rate_hz=episode.robot.control_hz, sim_state=sim_state,
+        metadata={"task": task.id, "instance": task.instance.id, "category": task.instance.category,
+                  "split": task.split, "seed": seed, "source": "scripted", "robot": ROBOT_NAME,
+                  "camera": "head_camera", "secondary_instance": task.secondary.id if task.secondary else None,
+                  "record_time_s": round(time.perf_counter() - t0, 3)},
+    )
