@@ -1,0 +1,184 @@
+"""The `mt3` command line: bench (the main job), sim, demos, explain, train."""
+from __future__ import annotations
+
+import os
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator, Optional
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from mt3.errors import MT3Error
+
+app = typer.Typer(help="MT3: learn a manipulation task from one demonstration.", no_args_is_help=True,
+                  pretty_exceptions_enable=False)
+sim_app = typer.Typer(help="The simulated tabletop world.", no_args_is_help=True)
+demos_app = typer.Typer(help="Record and inspect demonstrations.", no_args_is_help=True)
+train_app = typer.Typer(help="Train the learned models.", no_args_is_help=True)
+app.add_typer(sim_app, name="sim")
+app.add_typer(demos_app, name="demos")
+app.add_typer(train_app, name="train")
+console = Console()
+
+
+class _Bar:
+    def __init__(self, progress: Progress, task_id):
+        self._progress, self._task = progress, task_id
+
+    def advance(self) -> None:
+        self._progress.advance(self._task)
+
+
+@contextmanager
+def rich_progress(description: str, total: int) -> Iterator[_Bar]:
+    """A rich progress bar usable as `with rich_progress("demos", n) as bar: bar.advance()`."""
+    columns = (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+               TimeElapsedColumn(), TimeRemainingColumn())
+    with Progress(*columns, console=console, transient=False) as progress:
+        yield _Bar(progress, progress.add_task(description, total=total))
+
+
+def _fail(exc: Exception) -> None:
+    console.print(f"[red]error:[/red] {exc}")
+    raise typer.Exit(code=2)
+
+
+def _csv(value: Optional[str]) -> Optional[tuple[str, ...]]:
+    return tuple(v.strip() for v in value.split(",") if v.strip()) if value else None
+
+
+@app.command()
+def bench(
+    suite: str = typer.Option("quick", help="Preset: quick (default, <= 10 min), standard, controlled (yaw ±180°)."),
+    methods: str = typer.Option("mt3", "--methods", "--method", help="Comma-separated: mt3, mtact, bc-bc, bc-ret, ret-bc."),
+    skills: Optional[str] = typer.Option(None, help="Comma-separated micro skills (default: all)."),
+    instances: Optional[int] = typer.Option(None, help="Instances per category (every fifth is unseen)."),
+    rollouts: Optional[int] = typer.Option(None, help="Evaluation rollouts per task, each on a fresh scene."),
+    demos_per_task: Optional[int] = typer.Option(None, help="Scripted demos recorded per seen task."),
+    yaw: Optional[float] = typer.Option(None, help="Target yaw randomisation, ± degrees."),
+    seed: int = typer.Option(0, help="Seed of the whole run."),
+    name: Optional[str] = typer.Option(None, help="Run name (default: the preset name)."),
+    out: str = typer.Option("runs", help="Parent directory of the run directory."),
+    checkpoint: list[str] = typer.Option([], help="METHOD=DIR of a trained BC policy (repeatable)."),
+) -> None:
+    """Record one demo per task, teach MT3 (and any other method), evaluate on fresh scenes, write a report."""
+    from mt3.eval.runner import preset, run_bench
+
+    try:
+        config = preset(suite, name=name or suite, methods=_csv(methods), skills=_csv(skills),
+                        n_instances=instances, rollouts=rollouts, demos_per_task=demos_per_task,
+                        yaw_range_deg=yaw, seed=seed, out=out,
+                        checkpoints=dict(c.split("=", 1) for c in checkpoint) or None)
+        run_dir = run_bench(config, progress=rich_progress)
+    except MT3Error as exc:
+        _fail(exc)
+    console.print((run_dir / "report.md").read_text())
+    console.print(f"[green]wrote[/green] {run_dir}/report.md, results.json, success_by_macro.png, timings.csv")
+
+
+@sim_app.command("tasks")
+def sim_tasks(instances: int = 5, seed: int = 0) -> None:
+    """List the tasks of a suite (micro skill / instance, split)."""
+    from mt3.sim.tasks import SuiteConfig, TaskSuite
+
+    for task in TaskSuite(SuiteConfig(seed=seed, n_instances=instances)):
+        console.print(f"{task.id:40s} {task.split:7s} \"{task.description}\"")
+
+
+@sim_app.command("show")
+def sim_show(
+    task: str = typer.Option(..., help='Task id, e.g. "open drawer/drawer-00" (see `mt3 sim tasks`).'),
+    seed: int = typer.Option(0, help="Scene seed."),
+    out: Path = typer.Option(Path("head_camera.png"), help="PNG to write."),
+    masks: bool = typer.Option(False, help="Also write <out>_masks.png with instance masks."),
+) -> None:
+    """Save a PNG of the head-camera view of one task's scene."""
+    import numpy as np
+    from PIL import Image
+
+    from mt3.sim.tasks import SuiteConfig, TaskSuite, make_episode
+
+    try:
+        the_task = TaskSuite(SuiteConfig(seed=0, n_instances=10))[task]
+        episode = make_episode(the_task, np.random.default_rng(seed))
+        obs = episode.world.capture()
+    except MT3Error as exc:
+        _fail(exc)
+    Image.fromarray(obs.rgb).save(out)
+    if masks:
+        from mt3.eval.explain import mask_overlay
+
+        Image.fromarray(mask_overlay(obs.rgb, obs.masks)).save(out.with_name(out.stem + "_masks.png"))
+    console.print(f"[green]wrote[/green] {out} ({obs.rgb.shape[1]}x{obs.rgb.shape[0]}); objects: {', '.join(obs.masks)}")
+
+
+@demos_app.command("record")
+def demos_record(
+    out: Path = typer.Option(..., help="DemoStore directory (created if missing)."),
+    suite: str = typer.Option("quick", help="Suite preset (see `mt3 bench --help`)."),
+    skills: Optional[str] = typer.Option(None, help="Comma-separated micro skills."),
+    instances: Optional[int] = typer.Option(None, help="Instances per category."),
+    per_task: int = typer.Option(1, help="Demos per seen task."),
+    seed: int = typer.Option(0),
+) -> None:
+    """Fill a DemoStore with scripted demos of the suite's seen tasks."""
+    from mt3.data.store import DemoStore
+    from mt3.eval.runner import preset, record_demos
+    from mt3.sim.tasks import TaskSuite
+
+    try:
+        config = preset(suite, skills=_csv(skills), n_instances=instances, seed=seed)
+        the_suite = TaskSuite(config.suite_config())
+        seen = [t for t in the_suite if t.split == "seen"]
+        store = DemoStore(out)
+        with rich_progress("recording demos", len(seen) * per_task) as bar:
+            log = record_demos(the_suite, seen, store, per_task, config.demo_attempts, bar.advance)
+    except MT3Error as exc:
+        _fail(exc)
+    rejected = sum("rejected" in entry for entry in log)
+    console.print(f"[green]stored[/green] {len(store)} demos in {out} ({rejected} scripted attempts rejected)")
+
+
+@demos_app.command("list")
+def demos_list(store: Path = typer.Option(..., help="DemoStore directory."), skill: Optional[str] = None) -> None:
+    """List the demos in a store, by micro skill."""
+    from mt3.data.store import DemoStore
+
+    try:
+        s = DemoStore(store, create=False)
+        for name in s.skills():
+            if skill is None or name == skill:
+                console.print(f"[bold]{name}[/bold]: {len(s.list(skill=name))} demos")
+    except MT3Error as exc:
+        _fail(exc)
+
+
+@app.command()
+def explain(
+    run: Path = typer.Option(..., help="Run directory written by `mt3 bench`."),
+    episode: int = typer.Option(..., help="Episode index in results.json."),
+    out: Optional[Path] = typer.Option(None, help="Output directory (default: <run>/explain/<episode>)."),
+) -> None:
+    """Save images explaining one episode's decision: scene vs demo, registration, transferred trajectory."""
+    from mt3.eval.explain import explain_episode
+
+    try:
+        paths = explain_episode(run, episode, out)
+    except MT3Error as exc:
+        _fail(exc)
+    for p in paths:
+        console.print(f"[green]wrote[/green] {p}")
+
+
+def main() -> None:  # pragma: no cover
+    app()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

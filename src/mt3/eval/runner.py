@@ -1,0 +1,195 @@
+"""The benchmark: record one scripted demo per seen task, teach, evaluate every method on fresh scenes.
+
+`run_bench(BenchConfig(...))` writes `runs/<name>/` with the demo store, `results.json`,
+`report.md`, `success_by_macro.png` and `timings.csv`. Everything derives from `config.seed`:
+the suite's instances, the demo scenes and the evaluation scenes (`TaskSuite.scene_rng`).
+"""
+from __future__ import annotations
+
+import csv
+import shutil
+import time
+from contextlib import nullcontext
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from mt3.errors import ConfigError, DemoRejected
+from mt3.eval.attribution import Truth, attribute
+from mt3.eval.rollout import run_policy
+from mt3.eval.report import write_report
+
+#: Scene streams: demo k of a task uses scene_rng(task, k); evaluation rollout k uses EVAL_STREAM + k.
+EVAL_STREAM = 1000
+SETTLE_STEPS = 15  # control periods of stillness before the success check (objects come to rest)
+
+
+@dataclass
+class BenchConfig:
+    """What `mt3 bench` runs. `n_instances` per category: every fifth instance is unseen."""
+
+    name: str = "quick"
+    seed: int = 0
+    methods: tuple[str, ...] = ("mt3",)
+    skills: tuple[str, ...] | None = None
+    n_instances: int = 5
+    demos_per_task: int = 1
+    rollouts: int = 1
+    yaw_range_deg: float = 45.0
+    distractors: tuple[int, int] = (5, 20)
+    max_steps: int = 900
+    demo_attempts: int = 3
+    out: str = "runs"
+    checkpoints: dict[str, str] = field(default_factory=dict)  # BC method -> trained checkpoint dir
+
+    def __post_init__(self) -> None:
+        from mt3.policies.registry import METHODS
+
+        self.methods = tuple(self.methods)
+        unknown = [m for m in self.methods if m not in METHODS]
+        if unknown:
+            raise ConfigError(f"unknown method(s) {unknown}; choose from {', '.join(METHODS)}")
+        for key in ("n_instances", "demos_per_task", "rollouts", "max_steps", "demo_attempts"):
+            if getattr(self, key) < 1:
+                raise ConfigError(f"BenchConfig.{key} must be >= 1, got {getattr(self, key)}")
+        if self.skills is not None:
+            self.skills = tuple(self.skills)
+
+    def suite_config(self):
+        from mt3.sim.tasks import SuiteConfig
+
+        return SuiteConfig(seed=self.seed, n_instances=self.n_instances, skills=self.skills,
+                           yaw_range_deg=self.yaw_range_deg, distractors=self.distractors, split="all")
+
+    def to_dict(self) -> dict[str, Any]:
+        out = asdict(self)
+        out["suite"] = self.suite_config().to_dict()
+        return out
+
+
+#: Named presets for `mt3 bench --suite`. "quick" is the default main job (<= 10 min on 2 cores).
+PRESETS: dict[str, dict[str, Any]] = {
+    "quick": dict(n_instances=5, rollouts=1),
+    "standard": dict(n_instances=10, rollouts=3),
+    "controlled": dict(n_instances=5, rollouts=3, yaw_range_deg=180.0),
+}
+
+
+def preset(name: str, **overrides: Any) -> BenchConfig:
+    if name not in PRESETS:
+        raise ConfigError(f"unknown suite preset {name!r}; choose from {', '.join(PRESETS)}")
+    values = {**PRESETS[name], "name": name, **{k: v for k, v in overrides.items() if v is not None}}
+    return BenchConfig(**values)
+
+
+ProgressFn = Callable[[str, int], Any]  # (phase description, total) -> context manager with .advance()
+
+
+def record_demos(suite, tasks, store, demos_per_task: int, attempts: int, advance: Callable[[], None]) -> list[dict]:
+    """Record `demos_per_task` scripted demos per task (retrying rejected scenes) into `store`."""
+    from mt3.api import MT3
+    from mt3.sim.demonstrator import record_demo
+
+    teacher = MT3(store)
+    log = []
+    for task in tasks:
+        for k in range(demos_per_task):
+            for attempt in range(attempts):
+                rng = suite.scene_rng(task, k + attempt * demos_per_task)
+                try:
+                    demo = record_demo(task, rng)
+                except DemoRejected as exc:
+                    log.append({"task": task.id, "demo": k, "attempt": attempt, "rejected": str(exc)})
+                    continue
+                demo_id = teacher.add_demo(demo)
+                log.append({"task": task.id, "demo": k, "attempt": attempt, "id": demo_id})
+                break
+            advance()
+    return log
+
+
+def _truth_of_demo(store, demo_id: str | None) -> tuple[Truth | None, np.ndarray | None]:
+    if demo_id is None:
+        return None, None
+    demo = store.get(demo_id)
+    meta = demo.metadata
+    if "T_world_obj" not in meta:
+        return None, None
+    truth = Truth(demo.skill, meta.get("category", ""), meta.get("instance", ""), np.asarray(meta["T_world_obj"]))
+    return truth, demo.T_world_ee[0]
+
+
+def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps: int) -> dict[str, Any]:
+    """Run evaluation rollout k of `task` with `policy`; return the episode record."""
+    from mt3.sim.tasks import make_episode
+
+    t0 = time.perf_counter()
+    episode = make_episode(task, suite.scene_rng(task, EVAL_STREAM + k))
+    try:
+        gt = task.ground_truth(episode.world)
+        live = Truth(task.skill.name, task.instance.category, task.instance.id, gt["T_world_obj"])
+        rollout = run_policy(policy, episode.robot, task.description, max_steps=max_steps)
+        episode.robot.hold(SETTLE_STEPS)
+        success = rollout.completed and episode.success()
+    finally:
+        episode.world.close()
+    demo_truth, T_demo0 = _truth_of_demo(store, rollout.plan.demo_id if rollout.plan else None)
+    attribution = attribute(rollout, success, live, demo_truth, T_demo0)
+    timings = {**rollout.timings, "episode_s": time.perf_counter() - t0}
+    return {
+        "method": method, "task": task.id, "skill": task.skill.name, "macro": task.skill.macro,
+        "category": task.instance.category, "instance": task.instance.id, "split": task.split,
+        "rollout": k, "command": task.description, "success": bool(success), "failure": attribution.stage,
+        "attribution": attribution.to_json(), "error": rollout.error, "n_steps": rollout.n_steps,
+        "timings": timings, "plan": rollout.plan.to_json() if rollout.plan else None,
+    }
+
+
+def run_bench(config: BenchConfig, progress: ProgressFn | None = None) -> Path:
+    """Run the whole benchmark; return the run directory."""
+    from mt3.data.store import DemoStore
+    from mt3.policies.registry import make_policy
+    from mt3.sim.tasks import TaskSuite
+
+    progress = progress or (lambda description, total: nullcontext(_Counter()))
+    suite = TaskSuite(config.suite_config())
+    seen = [t for t in suite if t.split == "seen"]
+    if not seen:
+        raise ConfigError("the suite has no seen instances to demonstrate; raise n_instances")
+    run_dir = Path(config.out) / config.name
+    if (run_dir / "store").exists():
+        shutil.rmtree(run_dir / "store")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    store = DemoStore(run_dir / "store")
+    started = time.time()
+    with progress("recording demos", len(seen) * config.demos_per_task) as bar:
+        demo_log = record_demos(suite, seen, store, config.demos_per_task, config.demo_attempts, bar.advance)
+    records: list[dict[str, Any]] = []
+    for method in config.methods:
+        policy = make_policy(method, store, checkpoint=config.checkpoints.get(method))
+        with progress(f"evaluating {method}", len(suite) * config.rollouts) as bar:
+            for task in suite:
+                for k in range(config.rollouts):
+                    records.append(evaluate_episode(policy, method, suite, task, k, store, config.max_steps))
+                    bar.advance()
+    meta = {**config.to_dict(), "demos": demo_log, "n_demos": len(store), "wall_time_s": time.time() - started}
+    write_report(run_dir, records, meta)
+    _write_timings(run_dir / "timings.csv", records)
+    return run_dir
+
+
+def _write_timings(path: Path, records: list[dict[str, Any]]) -> None:
+    keys = ["decision_s", "planning_s", "motion_s", "capture_s", "episode_s"]
+    with path.open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["episode", "method", "task", "rollout", "success", *keys])
+        for i, r in enumerate(records):
+            writer.writerow([i, r["method"], r["task"], r["rollout"], int(r["success"]),
+                             *(f"{r['timings'].get(k, 0.0):.4f}" for k in keys)])
+
+
+class _Counter:
+    def advance(self) -> None:
+        pass
