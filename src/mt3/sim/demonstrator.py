@@ -101,6 +101,7 @@ def record_demo(task: Task, rng: np.random.Generator, render: bool = True) -> De
         raise DemoRejected(f"task {task.id}: target {task.target!r} barely visible "
                            f"({0 if mask is None else int(mask.sum())} px) from the head camera")
     sim_state = world.get_state()
+    T_world_obj = world.object_pose(task.target)  # ground truth at the first frame
     T_world_ee, gripper = execute(episode, traj)
     if not task.success(world):
         raise DemoRejected(f"task {task.id}: scripted rollout failed its success check (scene seed {seed})")
@@ -110,6 +111,6 @@ def record_demo(task: Task, rng: np.random.Generator, render: bool = True) -> De
         T_world_ee=T_world_ee, gripper=gripper, rate_hz=episode.robot.control_hz, sim_state=sim_state,
         metadata={"task": task.id, "instance": task.instance.id, "category": task.instance.category,
                   "split": task.split, "seed": seed, "source": "scripted", "robot": ROBOT_NAME,
-                  "camera": "head_camera", "secondary_instance": task.secondary.id if task.secondary else None,
+                  "camera": "head_camera", "T_world_obj": T_world_obj.tolist(), "secondary_instance": task.secondary.id if task.secondary else None,
                   "record_time_s": round(time.perf_counter() - t0, 3)},
     )
