@@ -77,10 +77,11 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
-def preset(name: str, **overrides: Any) -> BenchConfig:
-    if name not in PRESETS:
-        raise ConfigError(f"unknown suite preset {name!r}; choose from {', '.join(PRESETS)}")
-    values = {**PRESETS[name], "name": name, **{k: v for k, v in overrides.items() if v is not None}}
+def preset(suite: str, **overrides: Any) -> BenchConfig:
+    """The BenchConfig of a named preset, with every non-None override applied."""
+    if suite not in PRESETS:
+        raise ConfigError(f"unknown suite preset {suite!r}; choose from {', '.join(PRESETS)}")
+    values = {**PRESETS[suite], "name": suite, **{k: v for k, v in overrides.items() if v is not None}}
     return BenchConfig(**values)
 
 
