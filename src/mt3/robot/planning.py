@@ -21,12 +21,13 @@ ValidityFn = Callable[[np.ndarray], bool]
 
 @dataclass
 class PlannerConfig:
-    """RRTConnect settings. resolution: collision-check step as a fraction of the space extent."""
+    """RRTConnect settings. resolution: collision-check step along path segments (rad, joint
+    space L2). Velocity/acceleration limits apply per joint."""
 
     time_limit_s: float = 2.0
     simplify_time_s: float = 0.3
     range: float = 0.0  # 0: OMPL's default step
-    resolution: float = 0.005
+    resolution: float = 0.01
     max_velocity: float = 1.0  # rad/s per joint
     max_acceleration: float = 2.0  # rad/s^2 per joint
     rate_hz: float = 30.0
@@ -51,6 +52,19 @@ class JointPlan:
         return (len(self.trajectory) - 1) / self.rate_hz
 
 
+_SEEDED = False
+
+
+def _seed_once(seed: int) -> None:
+    """OMPL's RNG is process-global and can only be seeded before its first use: the first plan
+    in a process fixes it; later plans continue that random stream."""
+    global _SEEDED
+    ou.setLogLevel(ou.LogLevel.LOG_ERROR)
+    if not _SEEDED:
+        ou.RNG.setSeed(int(seed) + 1)
+        _SEEDED = True
+
+
 def plan_path(q_start: np.ndarray, q_goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,
               is_valid: ValidityFn, config: PlannerConfig | None = None,
               seed: int = 0) -> np.ndarray:
@@ -71,8 +85,7 @@ def plan_path(q_start: np.ndarray, q_goal: np.ndarray, lower: np.ndarray, upper:
             raise PlanningFailed(f"{label} configuration is in collision")
     if np.allclose(q_start, q_goal, atol=1e-6):
         return np.stack([q_start, q_goal])
-    ou.RNG.setSeed(int(seed) + 1)
-    ou.setLogLevel(ou.LogLevel.LOG_ERROR)
+    _seed_once(seed)
     space = ob.RealVectorStateSpace(n)
     bounds = ob.RealVectorBounds(n)
     for i in range(n):
@@ -85,7 +98,8 @@ def plan_path(q_start: np.ndarray, q_goal: np.ndarray, lower: np.ndarray, upper:
         return bool(is_valid(np.array([state[i] for i in range(n)])))
 
     setup.setStateValidityChecker(check)
-    setup.getSpaceInformation().setStateValidityCheckingResolution(config.resolution)
+    setup.getSpaceInformation().setStateValidityCheckingResolution(
+        min(1.0, config.resolution / space.getMaximumExtent()))
     start, goal = space.allocState(), space.allocState()
     for i in range(n):
         start[i], goal[i] = float(q_start[i]), float(q_goal[i])

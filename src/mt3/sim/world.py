@@ -105,14 +105,22 @@ class SimWorld:
             self._write_object_pose(name, obj.T_world_obj)
         self.set_arm_qpos(self.home_qpos)
         self.set_gripper(0.0)
+        self._sync()
+
+    def _sync(self) -> None:
+        """Forward after an external edit, round-tripping the state so that the live data is
+        exactly what `set_state(get_state())` gives (mujoco 3.3.0 otherwise keeps a different
+        warm start, and a replay from a recorded state would not be bit-identical)."""
         mujoco.mj_forward(self.model, self.data)
+        self.set_state(self.get_state())
 
     def step(self, n: int = 1) -> None:
         for _ in range(int(n)):
             mujoco.mj_step(self.model, self.data)
 
     def forward(self) -> None:
-        mujoco.mj_forward(self.model, self.data)
+        """Recompute derived quantities after editing data (qpos, ctrl, ...) directly."""
+        self._sync()
 
     @property
     def substeps(self) -> int:
@@ -134,6 +142,9 @@ class SimWorld:
                            f"{state.shape}; was it recorded in a different scene?")
         mujoco.mj_setState(self.model, self.data, state, _STATE_SPEC)
         mujoco.mj_forward(self.model, self.data)
+        # mj_forward overwrites the solver warm start: restore the recorded one so that
+        # stepping from here is bit-identical to stepping from where the state was recorded.
+        mujoco.mj_setState(self.model, self.data, state, _STATE_SPEC)
 
     # ----------------------------------------------------------------- poses
     def body_pose(self, name: str) -> np.ndarray:
@@ -153,7 +164,7 @@ class SimWorld:
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise SimError(f"T_world_obj for {name!r} must be a finite (4, 4) pose")
         self._write_object_pose(name, T)
-        mujoco.mj_forward(self.model, self.data)
+        self._sync()
 
     def _write_object_pose(self, name: str, T: np.ndarray) -> None:
         pos, quat = pose_to_pos_quat(T)
@@ -200,7 +211,7 @@ class SimWorld:
         self.data.qpos[self.arm_qpos_adr] = q
         self.data.qvel[self.arm_dof_adr] = 0.0
         self.data.ctrl[self.arm_act] = q
-        mujoco.mj_forward(self.model, self.data)
+        self._sync()
 
     def set_arm_ctrl(self, q_target: np.ndarray) -> None:
         """Joint position targets (7,) for the arm's position actuators."""
