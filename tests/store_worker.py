@@ -1,7 +1,8 @@
 """Subprocess helper for DemoStore tests: `python store_worker.py PATH TAG N [SIZE]`.
 
 Adds N synthetic demos (SIZE x SIZE*4/3 pixels, default 48) to the store at PATH, each with
-metadata {"tag": TAG, "k": k} and an embedding, printing "added <k> <id>" after each commit.
+metadata {"tag": TAG, "k": k} and an embedding, printing "begin <k>" before and "added <k> <id>"
+after each commit.
 N = 0 means: add until killed.
 """
 from __future__ import annotations
@@ -24,6 +25,7 @@ def main() -> None:
         demo = synthetic_demo(rng, skill="pick up mug" if k % 2 else "open drawer", height=height,
                               width=height * 4 // 3, n=30)
         demo.metadata.update(tag=tag, k=k)
+        print(f"begin {k}", flush=True)
         demo_id = store.add(demo, embedding=rng.normal(size=16))
         print(f"added {k} {demo_id}", flush=True)
         k += 1
