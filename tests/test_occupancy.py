@@ -2,10 +2,21 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from mt3.perception.models.occupancy import OccupancyConfig, OccupancyEncoder, occupancy_loss
 from mt3.perception.models.pointnet2 import PointNet2Config
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    """The CI box has 2 shared cores: one torch thread avoids oversubscription."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
 
 TINY = PointNet2Config(n_points=128, sa_npoints=(32, 8), sa_radii=(0.03, 0.08), sa_nsamples=(8, 8),
                        sa_mlps=((16, 32), (32, 64)), global_dim=64)
@@ -35,7 +46,7 @@ def test_tiny_model_overfits_one_batch():
     model = OccupancyEncoder(OccupancyConfig(backbone=TINY, embed_dim=16, n_freqs=4, decoder_widths=(64, 64)))
     opt = torch.optim.Adam(model.parameters(), lr=3e-3)
     first = None
-    for _ in range(150):
+    for _ in range(100):
         loss = occupancy_loss(model(points, queries), occ)
         first = first if first is not None else loss.item()
         opt.zero_grad()
@@ -61,3 +72,21 @@ def test_embedding_unit_norm_pose_sensitive_and_round_trip(tmp_path):
     assert loaded.config == model.config
     with torch.no_grad():
         assert torch.equal(loaded.encode(pts), model.encode(pts))
+
+
+def test_learned_geometry_encoder_is_deterministic():
+    from mt3.perception.learned import LearnedGeometryEncoder
+
+    torch.manual_seed(2)
+    enc = LearnedGeometryEncoder(OccupancyEncoder(OccupancyConfig(backbone=TINY, embed_dim=16)))
+    rng = np.random.default_rng(2)
+    pts = rng.uniform(0.4, 0.6, (500, 3)).astype(np.float32)
+    z = enc.encode(pts)
+    assert z.shape == (16,) and z.dtype == np.float32 and enc.dim == 16
+    assert abs(np.linalg.norm(z) - 1) < 1e-5
+    assert np.array_equal(z, enc.encode(pts.copy()))
+    import pytest
+
+    from mt3.errors import InvalidPointCloud
+    with pytest.raises(InvalidPointCloud):
+        enc.encode(np.full((10, 3), np.nan, np.float32))

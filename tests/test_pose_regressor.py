@@ -4,11 +4,22 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 import torch
 
 from mt3.perception.models.pointnet2 import PointNet2Config
 from mt3.perception.models.pose_regressor import (PoseRegressor, PoseRegressorConfig, compose_delta,
                                                   pose_loss, pose_targets, translation_residual)
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    """The CI box has 2 shared cores: one torch thread avoids oversubscription."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
 
 TINY = PointNet2Config(n_points=128, sa_npoints=(32, 8), sa_radii=(0.03, 0.08), sa_nsamples=(8, 8),
                        sa_mlps=((16, 32), (32, 64)), global_dim=64)
@@ -65,7 +76,7 @@ def test_tiny_regressor_overfits_one_batch(tmp_path):
     model = PoseRegressor(cfg)
     opt = torch.optim.Adam(model.parameters(), lr=3e-3)
     r_true = translation_residual(T, demo.double().mean(1), live.double().mean(1))
-    for _ in range(150):
+    for _ in range(100):
         losses = pose_loss(cfg, model(demo, live), torch.tensor(yaws), r_true)
         opt.zero_grad()
         losses["loss"].backward()
@@ -83,3 +94,27 @@ def test_tiny_regressor_overfits_one_batch(tmp_path):
     loaded = PoseRegressor.from_pretrained(model.save(tmp_path / "pose.pt"))
     with torch.no_grad():
         assert torch.equal(loaded.hypotheses(demo, live, k=3)[0], hyp)
+
+
+def test_learned_estimator_refines_hypotheses_with_gicp():
+    """With every yaw bin as a hypothesis, GICP from the nearest bin recovers a known 4-DoF transform."""
+    import pytest
+
+    from mt3.errors import RegistrationFailed
+    from mt3.perception.learned import LearnedPoseConfig, LearnedPoseEstimator
+
+    rng = np.random.default_rng(3)
+    obj = l_shape(rng, 3000).astype(np.float32)
+    demo = obj + np.array([0.55, 0.05, -0.1], np.float32)
+    T = np.eye(4)
+    T[:3, :3] = rotz(2.2)
+    T[:3, 3] = [0.6, -0.1, -0.1] - rotz(2.2) @ [0.55, 0.05, -0.1]
+    live = (demo @ T[:3, :3].T + T[:3, 3]).astype(np.float32)
+    cfg = PoseRegressorConfig(backbone=TINY, n_yaw_bins=12)
+    est = LearnedPoseEstimator(PoseRegressor(cfg), LearnedPoseConfig(n_hypotheses=12))
+    result = est.estimate(demo, live)
+    assert np.abs(result.T_delta - T).max() < 2e-3 and result.fitness > 0.9
+    assert est.regress(demo, live).shape == (12, 4, 4)
+    blob = rng.normal([0.6, 0, 0], 0.05, (2000, 3)).astype(np.float32)
+    with pytest.raises(RegistrationFailed):
+        est.estimate(demo, blob)

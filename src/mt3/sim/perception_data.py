@@ -202,6 +202,13 @@ def generate(config: PerceptionDataConfig, sources: list[ObjectSource] | None = 
                              [object_split(s, config.val_categories) for s in sources])
 
 
+def training_splits(data: PerceptionDataset) -> tuple[PerceptionDataset, dict[str, PerceptionDataset]]:
+    """(train views, {"val_instance": ..., "val_category": ...}) as the training functions take them;
+    empty validation splits are left out."""
+    val = {s: data.select(s) for s in SPLITS[1:]}
+    return data.select("train"), {k: v for k, v in val.items() if len(v)}
+
+
 def load_or_generate(config: PerceptionDataConfig, cache_dir: str | Path,
                      progress: Callable[[int, int], None] | None = None) -> PerceptionDataset:
     """The cached dataset ``cache_dir/perception_<key>.npz``, generated (and cached) if missing."""

@@ -31,8 +31,8 @@ class OccupancyConfig:
 
     backbone: PointNet2Config = field(default_factory=small_backbone)
     embed_dim: int = 128
-    origin: tuple[float, float, float] = (0.5, 0.0, 0.0)
-    extent: float = 0.4
+    origin: tuple[float, float, float] = (0.625, 0.0, -0.10)  # task-space centre on the sim table
+    extent: float = 0.45
     n_freqs: int = 6
     decoder_widths: tuple[int, ...] = (256, 256, 128)
 

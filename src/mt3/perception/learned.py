@@ -1,0 +1,139 @@
+"""Learned perception behind the shared protocols: ``LearnedGeometryEncoder`` (GeometryEncoder) and
+``LearnedPoseEstimator`` (PoseEstimator: regressor initialisation -> generalized ICP -> 4-DoF).
+
+Both default to the weights shipped in ``mt3/assets`` (no network). Clouds are world frame (N, 3).
+"""
+from __future__ import annotations
+
+import hashlib
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from mt3.errors import ConfigError, InvalidPointCloud, RegistrationFailed
+from mt3.geometry import pointcloud, registration, se3
+from mt3.perception.models.occupancy import OccupancyEncoder
+from mt3.perception.models.pose_regressor import PoseRegressor
+from mt3.perception.pose import PoseEstimate, RegistrationConfig
+
+ASSETS = Path(__file__).resolve().parent.parent / "assets"
+DEFAULT_ENCODER_PATH = ASSETS / "geometry_encoder.pt"
+DEFAULT_POSE_PATH = ASSETS / "pose_regressor.pt"
+
+
+def resample(points: np.ndarray, n: int, seed: int = 0) -> np.ndarray:
+    """Exactly ``n`` points of a cloud (N, 3), chosen by a generator seeded with ``seed`` (so the same
+    cloud always gives the same sample); repeats points only when N < n."""
+    rng = np.random.default_rng(seed)
+    return points[rng.choice(len(points), n, replace=len(points) < n)]
+
+
+def _file_tag(path: Path) -> str:
+    return hashlib.sha1(path.read_bytes()).hexdigest()[:8]
+
+
+class LearnedGeometryEncoder:
+    """GeometryEncoder from a trained OccupancyEncoder: ``encode(points_world (N, 3)) -> (dim,)`` float32
+    unit norm. Embeddings depend on pose as well as shape (fixed task-space origin)."""
+
+    def __init__(self, model: OccupancyEncoder | str | Path | None = None, device: str = "cpu", seed: int = 0):
+        if model is None or isinstance(model, (str, Path)):
+            path = Path(model) if model is not None else DEFAULT_ENCODER_PATH
+            self.model = OccupancyEncoder.from_pretrained(path, device=device)
+            self.name = f"learned_occupancy_{_file_tag(path)}"
+        else:
+            self.model = model.to(device).eval()
+            self.name = "learned_occupancy_custom"
+        self.device = torch.device(device)
+        self.dim = int(self.model.config.embed_dim)
+        self.seed = seed
+
+    def encode(self, points_world: np.ndarray) -> np.ndarray:
+        return self.encode_batch([points_world])[0]
+
+    @torch.no_grad()
+    def encode_batch(self, clouds: list[np.ndarray]) -> np.ndarray:
+        """Embeddings (B, dim) float32 of B clouds (each (N_i, 3) world frame)."""
+        n = self.model.config.backbone.n_points
+        pts = np.stack([resample(pointcloud.validate_points(c, "points_world"), n, self.seed) for c in clouds])
+        z = self.model.encode(torch.as_tensor(pts, device=self.device))
+        return z.cpu().numpy().astype(np.float32)
+
+
+@dataclass
+class LearnedPoseConfig:
+    """``n_hypotheses`` top yaw bins refined by GICP; ``refine=False`` keeps the regressor output.
+    GICP settings, voxel size and confidence thresholds come from ``registration`` (same as the
+    registration baseline, so both fail on the same evidence)."""
+
+    n_hypotheses: int = 3
+    refine: bool = True
+    registration: RegistrationConfig = field(default_factory=RegistrationConfig)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.n_hypotheses < 1:
+            raise ConfigError(f"n_hypotheses must be >= 1, got {self.n_hypotheses}")
+
+
+class LearnedPoseEstimator:
+    """PoseEstimator: learned 4-DoF regressor hypotheses, refined by Open3D generalized ICP
+    (``mt3.geometry.registration.gicp``) and projected to x, y, z, yaw about ``rotation_center``."""
+
+    def __init__(self, model: PoseRegressor | str | Path | None = None, config: LearnedPoseConfig | None = None,
+                 device: str = "cpu"):
+        if model is None or isinstance(model, (str, Path)):
+            model = PoseRegressor.from_pretrained(Path(model) if model is not None else DEFAULT_POSE_PATH, device=device)
+        self.model = model.to(device).eval()
+        self.device = torch.device(device)
+        self.config = config or LearnedPoseConfig()
+
+    @torch.no_grad()
+    def regress(self, points_demo_world: np.ndarray, points_live_world: np.ndarray, k: int | None = None) -> np.ndarray:
+        """Regressor-only T_delta hypotheses (k, 4, 4) float64, most probable first."""
+        n = self.model.config.backbone.n_points
+        demo = resample(pointcloud.validate_points(points_demo_world, "points_demo_world"), n, self.config.seed)
+        live = resample(pointcloud.validate_points(points_live_world, "points_live_world"), n, self.config.seed)
+        f = lambda a: torch.as_tensor(a[None], device=self.device)  # noqa: E731
+        hyp, _ = self.model.hypotheses(f(demo), f(live), k=k or self.config.n_hypotheses)
+        return hyp[0].cpu().numpy()
+
+    def estimate(self, points_demo_world: np.ndarray, points_live_world: np.ndarray,
+                 rotation_center: np.ndarray | None = None) -> PoseEstimate:
+        """T_delta with points_live ~= apply(T_delta, points_demo); raises RegistrationFailed when the
+        best hypothesis' symmetric overlap is below the registration thresholds."""
+        cfg, rc = self.config, self.config.registration
+        t0 = time.perf_counter()
+        demo = pointcloud.validate_points(points_demo_world, "points_demo_world")
+        live = pointcloud.validate_points(points_live_world, "points_live_world")
+        center = demo.mean(axis=0).astype(np.float64) if rotation_center is None else np.asarray(rotation_center, np.float64)
+        if center.shape != (3,) or not np.all(np.isfinite(center)):
+            raise InvalidPointCloud(f"rotation_center must be a finite (3,) world point, got {center}")
+        src, tgt = pointcloud.voxel_downsample(demo, rc.voxel_size), pointcloud.voxel_downsample(live, rc.voxel_size)
+        if len(src) < 10 or len(tgt) < 10:
+            raise RegistrationFailed(f"too few points after {rc.voxel_size} m voxels (demo {len(src)}, live "
+                                     f"{len(tgt)}); check the segmentation mask", fitness=0.0, inlier_rmse=float("inf"))
+        candidates = self.regress(demo, live)
+        if cfg.refine:
+            src_o3d, tgt_o3d = registration.prepare(src), registration.prepare(tgt)
+        best: tuple[float, float, np.ndarray] | None = None
+        for init in candidates:
+            T = init
+            if cfg.refine:
+                T = registration.gicp(src_o3d, tgt_o3d, rc.gicp_max_correspondence_distance, init,
+                                      rc.gicp_max_iterations).T_target_source
+            if rc.dof == "4dof":
+                T = se3.project_4dof(T, center)
+            fit, rmse = registration.symmetric_overlap(src, tgt, T, rc.fitness_distance)
+            if best is None or (fit, -rmse) > (best[0], -best[1]):
+                best = (fit, rmse, T)
+        fitness, rmse, T_delta = best  # type: ignore[misc]
+        if fitness < rc.min_fitness or rmse > rc.max_inlier_rmse:
+            raise RegistrationFailed(
+                f"learned pose not confident: fitness {fitness:.3f} (min {rc.min_fitness}), inlier RMSE "
+                f"{rmse * 1000:.1f} mm (max {rc.max_inlier_rmse * 1000:.1f} mm); the live object may differ "
+                "from the demo's or be badly segmented; not moving the robot", fitness=fitness, inlier_rmse=rmse)
+        return PoseEstimate(T_delta, float(fitness), float(rmse), time.perf_counter() - t0)
