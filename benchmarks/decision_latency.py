@@ -60,7 +60,7 @@ def build_store(path: Path, n_demos: int, rng: np.random.Generator, encoder, poo
         demo = make_demo("pick up mug", "mug", parts, T, CAMERA)
         pool.append((parts, T, demo, encoder.encode(demo.points_world())))
     store = DemoStore(path)
-    rows, embs, keys = [], [], []
+    rows, embs, keys, pool_of = [], [], [], {}
     for i in range(n_demos):
         skill = skills[i % len(skills)]
         parts, T, base, emb = pool[(i // len(skills) + i) % pool_size]
@@ -72,9 +72,10 @@ def build_store(path: Path, n_demos: int, rng: np.random.Generator, encoder, poo
         embs.append(emb)
         keys.append((skill, (i // len(skills) + i) % pool_size))
         if len(rows) == 500 or i == n_demos - 1:
-            store.add_many(rows, embeddings=embs, encoder=encoder.name)
+            ids = store.add_many(rows, embeddings=embs, encoder=encoder.name)
+            pool_of.update(zip(ids, (p for _, p in keys[-len(ids):])))
             rows, embs = [], []
-    return store, skills, pool, keys
+    return store, skills, pool, keys, pool_of
 
 
 def run(sizes: list[int], n_queries: int, seed: int) -> list[dict]:
@@ -85,7 +86,7 @@ def run(sizes: list[int], n_queries: int, seed: int) -> list[dict]:
         rng = np.random.default_rng(seed)
         with tempfile.TemporaryDirectory() as tmp:
             t = time.perf_counter()
-            store, skills, pool, keys = build_store(Path(tmp) / "store", n, rng, encoder)
+            store, skills, pool, keys, pool_of = build_store(Path(tmp) / "store", n, rng, encoder)
             build_s = time.perf_counter() - t
             policy = make_mt3_policy(store, **components)
             stored = sorted(set(keys))
@@ -96,27 +97,34 @@ def run(sizes: list[int], n_queries: int, seed: int) -> list[dict]:
                 T_delta = se3.make_4dof(*rng.uniform(-0.03, 0.03, 2), 0.0, rng.uniform(-0.3, 0.3))
                 scene = {skill.split()[-1]: (parts, T_delta @ T_demo),
                          "distractor_0": (box_object((0.05, 0.05, 0.05), False), se3.make_4dof(0.45, 0.3, 0.0, 0.3))}
-                queries.append((describe(skill), make_observation(scene, CAMERA), T_delta))
-            decision, stages, failures, errors = [], {}, 0, []
-            for q, (command, obs, T_delta) in enumerate(queries):
+                queries.append((describe(skill), make_observation(scene, CAMERA), T_delta @ T_demo, p))
+            decision, stages, failures, errors, same_instance = [], {}, {}, [], 0
+            for q, (command, obs, T_world_obj, p_query) in enumerate(queries):
                 t = time.perf_counter()
                 try:
                     plan = policy.reset(obs, command)
-                except Exception:  # noqa: BLE001 - counted and reported
-                    failures += 1
+                except Exception as exc:  # noqa: BLE001 - counted and reported by type (and timed)
+                    if q > 0:
+                        decision.append(time.perf_counter() - t)
+                        failures[type(exc).__name__] = failures.get(type(exc).__name__, 0) + 1
                     continue
                 dt = time.perf_counter() - t
                 if q == 0:
                     continue  # warm-up (first search loads the store's embedding mirror)
                 decision.append(dt)
-                errors.append(float(se3.translation_distance(plan.T_delta, T_delta)))
+                # Error of T_delta against the truth for the demo actually retrieved.
+                p = pool_of[plan.demo_id]
+                same_instance += pool[p][0] is pool[p_query][0]
+                T_true = T_world_obj @ se3.inverse(pool[p][1])
+                errors.append(float(se3.translation_distance(plan.T_delta, T_true)))
                 for k, v in plan.timings.items():
                     stages.setdefault(k, []).append(v)
             ms = np.array(decision) * 1000
             row = {"n_demos": n, "n_skills": len(skills), "queries": len(ms), "failures": failures,
                    "median_ms": float(np.median(ms)), "p90_ms": float(np.percentile(ms, 90)),
                    "stage_median_ms": {k: float(np.median(v) * 1000) for k, v in stages.items()},
-                   "median_T_delta_error_mm": float(np.median(errors) * 1000), "build_store_s": build_s}
+                   "median_T_delta_error_mm": float(np.median(errors) * 1000) if errors else None,
+                   "same_instance_retrieved": same_instance, "build_store_s": build_s}
             results.append(row)
             print(json.dumps(row), flush=True)
     return results
@@ -135,7 +143,7 @@ def main() -> None:
     print("|---:|---:|---:|---:|" + "---:|" * len(stage_names) + "---:|")
     for r in results:
         st = " | ".join(f"{r['stage_median_ms'].get(s, float('nan')):.1f}" for s in stage_names)
-        print(f"| {r['n_demos']} | {r['n_skills']} | {r['median_ms']:.1f} | {r['p90_ms']:.1f} | {st} | {r['failures']} |")
+        print(f"| {r['n_demos']} | {r['n_skills']} | {r['median_ms']:.1f} | {r['p90_ms']:.1f} | {st} | {sum(r['failures'].values())} |")
     if args.json:
         args.json.write_text(json.dumps(results, indent=2))
 

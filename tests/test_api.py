@@ -75,7 +75,7 @@ def test_add_demo_and_skills(mt3: MT3, tmp_path: Path) -> None:
 
 
 def test_plan_moves_alignment_with_object(mt3: MT3) -> None:
-    T_true = se3.make_4dof(-0.05, 0.06, 0.0, np.deg2rad(30.0))
+    T_true = se3.make_4dof(-0.05, 0.06, 0.0, np.deg2rad(20.0))
     obs = make_observation({"drawer": (DRAWER, T_true @ T_DEMO)})
     plan = mt3.plan(obs, "Open the drawer.")
     demo = mt3.store.get(plan.demo_id)

@@ -6,7 +6,6 @@ pose, from a `GeometryEncoder`) has the highest cosine similarity to the live ob
 """
 from __future__ import annotations
 
-from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -43,7 +42,7 @@ class HierarchicalRetriever:
         self.matcher_options = matcher_options
         self._matcher: SkillMatcher | None = None
         self._skills: tuple[str, ...] = ()
-        self._object_names: dict[str, tuple[int, str]] = {}  # skill -> (store size when cached, noun)
+        self._object_names: dict[str, tuple[str, str]] = {}  # skill -> (first demo id, its object noun)
 
     @property
     def matcher(self) -> SkillMatcher:
@@ -56,26 +55,24 @@ class HierarchicalRetriever:
 
     def match(self, command_or_skill: str) -> Match:
         """The micro skill meant by the command (raises UnknownSkillError with suggestions)."""
-        if not len(self.store):
+        matcher = self.matcher
+        if not matcher.skills:
             raise RetrievalFailed("the demo store is empty; add demonstrations with MT3.add_demo(demo) first")
-        return self.matcher.match(command_or_skill)
+        return matcher.match(command_or_skill)
 
     def object_name(self, skill: str) -> str:
-        """The target object noun of `skill`, the most common `object_name` among its demos."""
-        size = len(self.store)
-        cached = self._object_names.get(skill)
-        if cached is not None and cached[0] == size:
-            return cached[1]
+        """The target object noun of `skill`: the `object_name` of its first stored demo (cached per skill)."""
         ids = self.store.list(skill=skill)
         if not ids:
             raise RetrievalFailed(f"no demo of micro skill {skill!r} in the store; record one first")
-        names = Counter(self._demo_object_name(i) for i in ids[:16])
-        noun = names.most_common(1)[0][0]
-        self._object_names[skill] = (size, noun)
-        return noun
+        cached = self._object_names.get(skill)
+        if cached is None or cached[0] != ids[0]:
+            cached = (ids[0], self._demo_object_name(ids[0]))
+            self._object_names[skill] = cached
+        return cached[1]
 
     def _demo_object_name(self, demo_id: str) -> str:
-        info = getattr(self.store, "info", None)  # cheap metadata read, when the store offers one
+        info = getattr(self.store, "info", None)  # a cheap metadata read, when the store offers one
         if callable(info):
             return str(info(demo_id)["object_name"])
         return self.store.get(demo_id).object_name
