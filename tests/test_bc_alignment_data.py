@@ -23,7 +23,7 @@ def test_default_cuboid_is_30_by_80_by_80_cm():
 
 def test_trajectories_stay_in_cuboid_and_end_at_demo_pose():
     rng = np.random.default_rng(0)
-    goal = se3.make(so3.rot_z(0.7) @ R_DOWN, [0.4, 0.1, 0.3])  # inside the cuboid
+    goal = se3.make(so3.rot_z(0.7) @ R_DOWN, [0.5, 0.1, 0.3])  # inside the cuboid
     trajs = alignment_data.alignment_trajectories(goal, 25, rng, CFG.start_lo, CFG.start_hi, 0.01, np.deg2rad(45))
     assert len(trajs) == 25
     for traj in trajs:
@@ -54,11 +54,11 @@ def test_starts_cover_the_cuboid():
 
 
 def test_goal_below_the_cuboid_is_reached_on_a_straight_line():
-    goal = se3.make(R_DOWN, [0.4, 0.0, 0.05])  # near the table, under the cuboid
+    goal = se3.make(R_DOWN, [0.5, 0.0, -0.02])  # near the table, under the cuboid
     traj = alignment_data.alignment_trajectories(goal, 1, np.random.default_rng(2), CFG.start_lo, CFG.start_hi)[0]
     assert np.all(traj[0, :3, 3] >= LO) and np.all(traj[0, :3, 3] <= HI)
     np.testing.assert_array_equal(traj[-1], goal)
-    assert traj[:, 2, 3].min() == pytest.approx(0.05)
+    assert traj[:, 2, 3].min() == pytest.approx(-0.02)
 
 
 def test_linear_trajectory_edge_cases():

@@ -48,8 +48,8 @@ def alignment_trajectories(
     T_world_goal: np.ndarray,
     n: int,
     rng: np.random.Generator,
-    lo: tuple[float, float, float] = (0.25, -0.40, 0.15),
-    hi: tuple[float, float, float] = (0.55, 0.40, 0.95),
+    lo: tuple[float, float, float] = (0.40, -0.40, 0.05),
+    hi: tuple[float, float, float] = (0.70, 0.40, 0.85),
     spacing_m: float = 0.01,
     max_rot_rad: float = np.deg2rad(45.0),
 ) -> list[np.ndarray]:

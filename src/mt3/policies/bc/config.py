@@ -55,8 +55,9 @@ class BCConfig:
     cloud_voxel_m: float = 0.005
     # --- synthetic alignment data ---
     trajectories_per_demo: int = 20  # paper: 1,000
-    start_lo: tuple[float, float, float] = (0.25, -0.40, 0.15)  # 30 x 80 x 80 cm cuboid (world, m)
-    start_hi: tuple[float, float, float] = (0.55, 0.40, 0.95)
+    start_lo: tuple[float, float, float] = (0.40, -0.40, 0.05)  # 30 x 80 x 80 cm cuboid (world, m)
+    # over the sim task space (x 0.40-0.85, y +-0.40, table top z = -0.10)
+    start_hi: tuple[float, float, float] = (0.70, 0.40, 0.85)
     start_max_rot_deg: float = 45.0  # start orientation: the target's, rotated by up to this angle
     near_target_trans_m: tuple[float, float] = (0.001, 0.01)  # paper: 1 mm - 1 cm
     near_target_rot_deg: tuple[float, float] = (0.5, 5.0)  # paper: 0.5 - 5 deg
