@@ -105,7 +105,7 @@ def apply(T: np.ndarray, points: np.ndarray) -> np.ndarray:
         raise InvalidTransform(f"points must have shape (..., 3), got {p.shape}")
     out_dtype = np.float32 if p.dtype == np.float32 else np.float64
     if T.ndim == 2:
-        out = p.astype(np.float64) @ T[:3, :3].T + T[:3, 3]
+        out = np.einsum("ij,...j->...i", T[:3, :3], p.astype(np.float64)) + T[:3, 3]
     else:
         out = np.einsum("...ij,...nj->...ni", T[..., :3, :3], p.astype(np.float64)) + T[..., None, :3, 3]
     return out.astype(out_dtype, copy=False)

@@ -143,7 +143,7 @@ class RegistrationPoseEstimator:
         inside = np.all((cell >= 0) & (cell < shape), axis=-1)
         cell = np.clip(cell, 0, shape - 1)
         d = np.where(inside, field[cell[..., 0], cell[..., 1], cell[..., 2]], np.inf)
-        score = (np.minimum(d, cfg.search_max_distance) ** 2) @ w / w.sum()  # (Y, O)
+        score = np.einsum("yom,m->yo", np.minimum(d, cfg.search_max_distance) ** 2, w) / w.sum()  # (Y, O)
         best = np.argmin(score, axis=1)
         order = np.argsort(score[np.arange(len(yaw)), best])[: cfg.search_keep]
         return yaw[order], t[order, best[order]]
@@ -188,7 +188,7 @@ class RegistrationPoseEstimator:
             ok = (d < gate).sum(axis=1) >= 3
             yaw, t = np.where(ok, new_yaw, yaw), np.where(ok[:, None], new_t, t)
         d, _, _ = pairs(yaw, t)
-        score = (np.minimum(d, cfg.fitness_distance) ** 2) @ w_pair / w_pair.sum()
+        score = np.einsum("km,m->k", np.minimum(d, cfg.fitness_distance) ** 2, w_pair) / w_pair.sum()
         order = np.argsort(score)
         return se3.make(so3.rot_z(yaw[order]), t[order]), (tree_s, tree_t)
 
@@ -198,7 +198,7 @@ class RegistrationPoseEstimator:
         gate = self.config.fitness_distance
         d_f, _ = tree_t.query(se3.apply(T, src.astype(np.float64)), k=1)
         d_b, _ = tree_s.query(se3.apply(se3.inverse(T), tgt.astype(np.float64)), k=1)
-        return min(float(w_src @ (d_f < gate) / w_src.sum()), float(w_tgt @ (d_b < gate) / w_tgt.sum()))
+        return min(float(np.sum(w_src * (d_f < gate)) / w_src.sum()), float(np.sum(w_tgt * (d_b < gate)) / w_tgt.sum()))
 
     def estimate(
         self, points_demo_world: np.ndarray, points_live_world: np.ndarray, rotation_center: np.ndarray | None = None

@@ -1,0 +1,69 @@
+"""VoxelOccupancyEncoder: unit-norm, deterministic, pose- and shape-aware, fails loudly."""
+import numpy as np
+import pytest
+
+from mt3.errors import ConfigError, InvalidPointCloud
+from mt3.perception.encoders import ENCODERS, GeometryEncoder, VoxelOccupancyConfig, VoxelOccupancyEncoder
+
+
+def box_surface(size, center, n, rng):
+    """Points on the surface of an axis-aligned box (world frame)."""
+    size, center = np.asarray(size, float), np.asarray(center, float)
+    p = rng.uniform(-0.5, 0.5, size=(n, 3))
+    face = rng.integers(0, 3, n)
+    p[np.arange(n), face] = np.sign(p[np.arange(n), face]) * 0.5
+    return (p * size + center).astype(np.float32)
+
+
+@pytest.fixture
+def enc():
+    return VoxelOccupancyEncoder()
+
+
+def test_unit_norm_float32_deterministic(enc):
+    rng = np.random.default_rng(0)
+    pts = box_surface([0.08, 0.08, 0.1], [0.6, 0.0, -0.05], 2048, rng)
+    e1, e2 = enc.encode(pts), enc.encode(pts.copy())
+    assert isinstance(enc, GeometryEncoder)
+    assert e1.dtype == np.float32 and e1.shape == (enc.dim,)
+    assert np.linalg.norm(e1) == pytest.approx(1.0, abs=1e-5)
+    np.testing.assert_array_equal(e1, e2)
+    assert enc.name == "voxel-occupancy-v1" and ENCODERS[enc.name] is VoxelOccupancyEncoder
+
+
+def test_cosine_decreases_with_pose_distance(enc):
+    rng = np.random.default_rng(1)
+    base = enc.encode(box_surface([0.08, 0.08, 0.1], [0.6, 0.0, -0.05], 2048, rng))
+    cos = [float(base @ enc.encode(box_surface([0.08, 0.08, 0.1], [0.6 + dx, 0.0, -0.05], 2048, rng)))
+           for dx in (0.0, 0.01, 0.04, 0.15)]
+    assert cos[0] > 0.97  # a new sample of the same object in the same pose
+    assert cos[0] > cos[1] > cos[2] > cos[3]
+    assert cos[3] < 0.2
+
+
+def test_shape_matters_at_the_same_place(enc):
+    rng = np.random.default_rng(2)
+    c = [0.6, 0.1, -0.05]
+    ref = enc.encode(box_surface([0.08, 0.08, 0.10], c, 2048, rng))
+    similar = enc.encode(box_surface([0.09, 0.08, 0.10], c, 2048, rng))
+    different = enc.encode(box_surface([0.30, 0.03, 0.03], c, 2048, rng))
+    assert float(ref @ similar) > float(ref @ different) + 0.2
+
+
+def test_bad_input_raises(enc):
+    with pytest.raises(InvalidPointCloud, match="encoder box"):
+        enc.encode(np.full((10, 3), 5.0, np.float32))
+    with pytest.raises(InvalidPointCloud):
+        enc.encode(np.zeros((0, 3), np.float32))
+    with pytest.raises(InvalidPointCloud):
+        enc.encode(np.array([[0.6, 0.0, np.nan]], np.float32))
+
+
+def test_config_names_the_embedding_space():
+    small = VoxelOccupancyEncoder(VoxelOccupancyConfig(shape=(8, 8, 4)))
+    assert small.dim == 256 and small.name.startswith("voxel-occupancy-v1-")
+    assert small.name != VoxelOccupancyEncoder().name
+    with pytest.raises(ConfigError):
+        VoxelOccupancyConfig(lo=(1, 0, 0), hi=(0, 1, 1))
+    with pytest.raises(ConfigError):
+        VoxelOccupancyConfig(shape=(0, 4, 4))
