@@ -87,11 +87,11 @@ def go_to_start(episode: Episode, traj: ScriptedTrajectory) -> None:
         robot.servo(traj.T_world_ee[0])
 
 
-def record_demo(task: Task, rng: np.random.Generator, render: bool = True) -> Demo:
+def record_demo(task: Task, rng: np.random.Generator) -> Demo:
     """One scripted demonstration of `task` in a fresh random scene. Raises DemoRejected."""
     t0 = time.perf_counter()
     seed = int(rng.integers(2**31))
-    episode = make_episode(task, np.random.default_rng(seed), render=render)
+    episode = make_episode(task, np.random.default_rng(seed), render=True)
     world = episode.world
     traj = world_keyframes(task, world.object_pose(task.target))
     go_to_start(episode, traj)

@@ -1,0 +1,84 @@
+"""Scripted demonstrations: valid Demo, recorded like MT3's human demos, honest success checks."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mt3.data.demo import Demo
+from mt3.errors import DemoRejected
+from mt3.geometry import se3
+from mt3.sim.demonstrator import record_demo, world_keyframes
+from mt3.sim.skills import SKILLS
+from mt3.sim.tasks import SuiteConfig, TaskSuite, make_episode
+
+SUITE = TaskSuite(SuiteConfig(seed=0, n_instances=5))
+
+
+def _task(skill: str, index: int = 0):
+    return [t for t in SUITE if t.skill.name == skill][index]
+
+
+@pytest.mark.parametrize("skill", sorted(SKILLS))
+def test_scripted_demo_succeeds_and_is_a_valid_mt3_demo(skill):
+    task = _task(skill, 1)
+    demo = record_demo(task, np.random.default_rng(11))
+    assert isinstance(demo, Demo)
+    demo.validate()
+    assert demo.skill == skill and demo.object_name == task.target and demo.description == task.description
+    assert demo.metadata["source"] == "scripted" and demo.metadata["task"] == task.id
+    assert demo.metadata["instance"] == task.instance.id and demo.metadata["robot"] == "sawyer+robotiq85"
+    assert demo.rgb.shape == (480, 640, 3) and demo.mask.sum() > 50 and demo.sim_state is not None
+    assert demo.rate_hz == 30.0 and demo.n > 30
+    # 30 Hz trajectory from the start (alignment) pose: the first pose is the scripted start pose.
+    steps = se3.translation_distance(demo.T_world_ee[1:], demo.T_world_ee[:-1])
+    assert steps.max() < 0.1 / 30 * 1.5 + 0.003          # never faster than ~10 cm/s
+    # The mask really covers the target: its points are near the object's origin.
+    pts = demo.points_world(voxel_size=0.01)
+    ep = make_episode(task, np.random.default_rng(demo.metadata["seed"]), render=False)
+    p_obj = ep.world.object_pose(task.target)[:3, 3]
+    assert np.linalg.norm(np.median(pts, axis=0)[:2] - p_obj[:2]) < 0.25
+
+
+def test_same_seed_gives_the_same_demo():
+    task = _task("press button", 0)
+    a = record_demo(task, np.random.default_rng(5))
+    b = record_demo(task, np.random.default_rng(5))
+    np.testing.assert_allclose(a.T_world_ee, b.T_world_ee, atol=1e-9)
+    np.testing.assert_array_equal(a.rgb, b.rgb)
+
+
+def test_demo_start_pose_is_the_object_frame_keyframe():
+    task = _task("open drawer", 2)
+    demo = record_demo(task, np.random.default_rng(3))
+    ep = make_episode(task, np.random.default_rng(demo.metadata["seed"]), render=False)
+    traj = world_keyframes(task, ep.world.object_pose(task.target))
+    assert se3.translation_distance(demo.T_world_ee[0], traj.T_world_ee[0]) < 0.005
+    assert demo.gripper[0] == 0.0 and demo.gripper.max() == 1.0   # grasp event recorded
+
+
+def test_a_failing_rollout_is_rejected():
+    import dataclasses
+
+    task = _task("press button", 0)
+    orig = task.skill.demonstrator
+
+    def hover(p, sp):  # sabotaged script: stays at the start pose, never presses
+        return orig(p, sp)[:1] * 2
+
+    broken = dataclasses.replace(task, skill=dataclasses.replace(task.skill, demonstrator=hover))
+    with pytest.raises(DemoRejected, match="success check"):
+        record_demo(broken, np.random.default_rng(0))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("skill", sorted(SKILLS))
+def test_scripted_success_rate_over_20_seeded_scenes(skill):
+    tasks = [t for t in SUITE if t.skill.name == skill]
+    ok = 0
+    for k in range(20):
+        try:
+            record_demo(tasks[k % len(tasks)], np.random.default_rng(1000 + k))
+            ok += 1
+        except DemoRejected:
+            pass
+    assert ok >= 19, f"{skill}: {ok}/20"
