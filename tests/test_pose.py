@@ -9,22 +9,14 @@ import pytest
 
 from mt3.errors import ConfigError, InvalidPointCloud, RegistrationFailed
 from mt3.geometry import pointcloud as pc
-from mt3.geometry import se3
+from mt3.geometry import raycast, registration, se3
 from mt3.perception.pose import PoseEstimate, PoseEstimator, RegistrationConfig, RegistrationPoseEstimator
 
 H, W = 240, 320
 K = np.array([[300.0, 0.0, 160.0], [0.0, 300.0, 120.0], [0.0, 0.0, 1.0]])
 
 
-def look_at(eye, target):
-    eye, target = np.asarray(eye, float), np.asarray(target, float)
-    z = (target - eye) / np.linalg.norm(target - eye)
-    x = np.cross(z, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    return se3.make(np.stack([x, np.cross(z, x), z], axis=1), eye)
-
-
-T_WORLD_CAM = look_at([0.02, 0.0, 0.8], [0.62, 0.0, -0.1])
+T_WORLD_CAM = raycast.look_at([0.02, 0.0, 0.8], [0.62, 0.0, -0.1])  # like the simulator's head camera
 
 
 def l_block():
@@ -38,18 +30,8 @@ def mug():
 
 
 def render_points(mesh, T_world_obj, rng, noise=0.001):
-    """Ray-cast depth of the mesh (centred on its box centre) placed at T_world_obj -> world points."""
-    m = o3d.geometry.TriangleMesh(mesh)
-    m.translate(-m.get_axis_aligned_bounding_box().get_center())
-    m.transform(T_world_obj)
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(m))
-    v, u = np.mgrid[0:H, 0:W]
-    rays_cam = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones((H, W))], -1).reshape(-1, 3)
-    rays_world = rays_cam @ T_WORLD_CAM[:3, :3].T
-    origins = np.broadcast_to(T_WORLD_CAM[:3, 3], rays_world.shape)
-    t = scene.cast_rays(o3d.core.Tensor(np.hstack([origins, rays_world]).astype(np.float32)))["t_hit"].numpy()
-    depth = np.where(np.isfinite(t), t, 0.0).reshape(H, W)  # ray z-component is 1: t is z-depth
+    """Ray-cast depth of the mesh (centred on its box centre) placed at T_world_obj -> noisy world points."""
+    depth = raycast.raycast_depth([raycast.place(mesh, T_world_obj)], K, T_WORLD_CAM, H, W)
     depth = np.where(depth > 0, depth + rng.normal(0.0, noise, depth.shape), 0.0).astype(np.float32)
     return pc.depth_to_points_world(depth, K, T_WORLD_CAM)
 
@@ -158,3 +140,51 @@ def test_config_validation_and_protocol():
         RegistrationConfig(voxel_size=-1.0)
     assert RegistrationConfig(**RegistrationConfig().to_dict()) == RegistrationConfig()
     assert isinstance(RegistrationPoseEstimator(), PoseEstimator)
+
+
+# --- mt3.geometry.registration: the Open3D wrappers the estimators build on -----------------------
+
+def test_gicp_recovers_a_small_known_transform():
+    rng = np.random.default_rng(20)
+    src = render_points(l_block(), se3.make_4dof(0.6, 0.0, 0.03, 0.2), rng)
+    T_true = se3.exp([0.01, -0.008, 0.004, 0.02, -0.01, 0.05])
+    tgt = se3.apply(T_true, src)
+    res = registration.gicp(src, tgt, max_correspondence_distance=0.02)
+    assert isinstance(res, registration.RegistrationResult)
+    assert se3.translation_distance(res.T_target_source, T_true) < 1e-3
+    assert se3.rotation_distance(res.T_target_source, T_true) < np.deg2rad(0.1)
+    assert res.fitness > 0.99 and res.inlier_rmse < 1e-3
+    fit, rmse = registration.evaluate(src, tgt, T_true, 0.005)
+    assert fit > 0.99 and rmse < 1e-4
+
+
+def test_symmetric_overlap_penalises_a_small_cloud_on_a_big_one():
+    rng = np.random.default_rng(21)
+    big = rng.uniform([0, 0, 0], [0.3, 0.3, 0.0], size=(4000, 3)).astype(np.float32)  # a 30 cm plate
+    small = big[(big[:, 0] < 0.05) & (big[:, 1] < 0.05)]
+    one_way, _ = registration.evaluate(small, big, np.eye(4), 0.01)
+    both, _ = registration.symmetric_overlap(small, big, np.eye(4), 0.01)
+    assert one_way > 0.99 and both < 0.1
+
+
+def test_normals_covariances_fpfh_shapes():
+    rng = np.random.default_rng(22)
+    plane = np.c_[rng.uniform(0, 0.1, (500, 2)), np.zeros(500)].astype(np.float32)
+    n = registration.estimate_normals(plane, knn=10)
+    np.testing.assert_allclose(np.abs(n[:, 2]), 1.0, atol=1e-4)
+    cov = registration.estimate_covariances(plane, knn=10)
+    assert cov.shape == (500, 3, 3) and np.all(cov[:, 2, 2] < 1e-8)
+    feat = registration.fpfh_features(render_points(l_block(), se3.make_4dof(0.6, 0, 0.03, 0), rng), radius=0.025)
+    assert feat.shape[1] == 33 and feat.dtype == np.float32 and np.all(np.isfinite(feat))
+    with pytest.raises(InvalidPointCloud):
+        registration.gicp(np.zeros((0, 3)), plane, 0.01)
+    with pytest.raises(InvalidPointCloud):
+        registration.fpfh_features(plane, radius=0.0)
+
+
+def test_raycast_depth_of_a_plane():
+    plane = o3d.geometry.TriangleMesh.create_box(2.0, 2.0, 0.01).translate([-0.4, -1.0, -0.11])
+    T = raycast.look_at([0.0, 0.0, 0.9], [0.5, 0.0, -0.1])
+    pts = pc.depth_to_points_world(raycast.raycast_depth([plane], K, T, H, W), K, T)
+    assert len(pts) == H * W
+    np.testing.assert_allclose(pts[:, 2], -0.1, atol=1e-4)  # every ray hits the top face at z = -0.1
