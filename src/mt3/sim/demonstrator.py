@@ -39,9 +39,9 @@ def world_keyframes(task: Task, T_world_obj: np.ndarray) -> ScriptedTrajectory:
     sec = task.secondary.params if task.secondary is not None else None
     keys = task.skill.demonstrator(task.instance.params, sec)
     Ts = np.stack([T_world_obj @ k.T_obj_ee for k in keys])
-    # Home EE: fingers close along world x (EE y = world x). Keep EE y within 90 deg of it,
-    # unless an object is held (its grasp fixes the EE frame).
-    if task.secondary is None and Ts[0][0, 1] < 0:
+    # Ready posture: fingers close along world x (EE y = world x); keep EE y within 90 deg of it.
+    # (Held mugs and square pegs look the same turned by pi.)
+    if Ts[0][0, 1] < 0:
         Ts = Ts @ se3.make(np.diag([-1.0, -1.0, 1.0]), np.zeros(3))
     return ScriptedTrajectory(Ts, keys)
 

@@ -28,6 +28,8 @@ OPEN, CLOSED = 0.0, 1.0
 APPROACH = 0.10          # m above the interaction point for the start pose
 SLOW, FAST = 0.03, 0.08  # m/s
 GRIP_WAIT = 0.8          # s to let the fingers close / open
+#: The fingertips reach this far beyond the TCP (the pad centre) along the approach axis (m).
+TIP_BEYOND_TCP = 0.019
 
 
 @dataclass(frozen=True)
@@ -124,8 +126,8 @@ def success_place_in(world, ctx: SkillContext) -> bool:
 
 # ------------------------------------------------------------------ drawer
 def _handle_grasp(p, q: float) -> np.ndarray:
-    """Fingers close along the object x axis around the bar; TCP just below the bar centre."""
-    return topdown(p.handle_pos + np.array([q, 0.0, -0.008]), 0.0)
+    """Fingers close along the object x axis around the bar; pad centre just above the bar centre."""
+    return topdown(p.handle_pos + np.array([q, 0.0, 0.004]), 0.0)
 
 
 def demo_open_drawer(p, _=None) -> list[Keyframe]:
@@ -143,7 +145,7 @@ DRAWER_START_OPEN = 0.8   # fraction of travel the drawer starts at for "close d
 
 
 def demo_close_drawer(p, _=None) -> list[Keyframe]:
-    """Closed fingers behind... in front of the handle bar, push it back in along -x."""
+    """Closed fingers in front of the handle bar push it back in along -x."""
     q0 = DRAWER_START_OPEN * p.travel
     front = _shift(_handle_grasp(p, q0), (0.03, 0.0, 0.0))
     shut = _shift(_handle_grasp(p, -0.005), (0.02, 0.0, 0.0))
@@ -179,8 +181,8 @@ def success_insert(world, ctx: SkillContext) -> bool:
 
 # ------------------------------------------------------------------ press button
 def demo_press_button(p, _=None) -> list[Keyframe]:
-    """Closed fingertips (at the TCP) pushed onto the cap past its travel, then lifted."""
-    top = topdown((0.0, 0.0, p.cap_top), np.pi / 2)
+    """Closed fingertips pushed onto the cap past its travel, then lifted."""
+    top = topdown((0.0, 0.0, p.cap_top + TIP_BEYOND_TCP), np.pi / 2)   # fingertips touching the cap
     return [Keyframe(_up(top, APPROACH), CLOSED, wait=GRIP_WAIT), Keyframe(_up(top, 0.015), CLOSED, FAST),
             Keyframe(_up(top, -p.travel - 0.004), CLOSED, 0.02, 0.3), Keyframe(_up(top, APPROACH), CLOSED, FAST, 0.3)]
 

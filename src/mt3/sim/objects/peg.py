@@ -28,7 +28,7 @@ class PegParams:
     @property
     def grasp_height(self) -> float:
         """z (peg frame) of the top-down grasp point."""
-        return self.length - 0.02
+        return self.length - 0.018
 
 
 @dataclass(frozen=True)
@@ -49,12 +49,12 @@ class HoleParams:
 
 
 def sample_peg(rng: np.random.Generator) -> PegParams:
-    return PegParams(half_side=float(rng.uniform(0.011, 0.015)), length=float(rng.uniform(0.08, 0.11)),
+    return PegParams(half_side=float(rng.uniform(0.011, 0.015)), length=float(rng.uniform(0.09, 0.12)),
                      rgba=sample_rgba(rng))
 
 
 def sample_hole(rng: np.random.Generator) -> HoleParams:
-    height = float(rng.uniform(0.045, 0.06))
+    height = float(rng.uniform(0.04, 0.055))
     return HoleParams(outer_half=float(rng.uniform(0.045, 0.06)), height=height,
                       hole_half=float(rng.uniform(0.0205, 0.0235)), floor=float(rng.uniform(0.008, 0.012)),
                       rgba=sample_rgba(rng))
