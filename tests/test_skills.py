@@ -8,7 +8,7 @@ from mt3.errors import UnknownTask
 from mt3.geometry import se3, so3
 from mt3.sim.objects import CATEGORIES, make_instance
 from mt3.sim.scene import TABLE_HEIGHT, SceneObject, build_world
-from mt3.sim.skills import SKILLS, SkillContext, get_skill, topdown
+from mt3.sim.skills import SKILLS, TIP_BEYOND_TCP, SkillContext, get_skill, topdown
 
 
 def test_registry_covers_the_required_macro_skills():
@@ -55,7 +55,7 @@ def test_demonstrators_follow_instance_geometry():
         assert abs(g[:3, 1] @ handle_dir) < 1e-9  # fingers close across the handle direction
         b = make_instance("button", i).params
         press = SKILLS["press button"].demonstrator(b, None)
-        assert min(k.T_obj_ee[2, 3] for k in press) < b.cap_top - b.travel
+        assert min(k.T_obj_ee[2, 3] for k in press) - TIP_BEYOND_TCP < b.cap_top - b.travel  # fingertips
 
 
 @pytest.fixture(scope="module")
