@@ -2,6 +2,8 @@
 loop rollouts through the eval runner, and a BC interaction policy that tracks its demonstration."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -20,7 +22,7 @@ from mt3.robot.protocol import MotionReport, Observation
 BC_METHODS = ("mtact", "bc-bc", "bc-ret", "ret-bc")
 TINY = dict(n_points=64, d_model=32, n_heads=2, enc_layers=1, dec_layers=1, vae_enc_layers=1, dim_feedforward=64,
             latent_dim=8, dropout=0.0, batch_size=16, steps=12, log_every=4, checkpoint_every=6,
-            trajectories_per_demo=2, start_lo=(-0.15, -0.15, 0.25), start_hi=(0.15, 0.65, 1.05),
+            trajectories_per_demo=2, start_lo=(0.45, -0.15, 0.15), start_hi=(0.75, 0.65, 0.95),
             pointnet={"sa_npoints": [32, 8], "sa_radii": [0.05, 0.15], "sa_nsamples": [8, 8],
                       "sa_mlps": [[16, 32], [32, 32]], "global_dim": 32})
 
@@ -63,6 +65,13 @@ class KinematicRobot:
         return MotionReport(0.0, 0.0, 1, self.T.copy())
 
 
+SHIFT = se3.make(np.eye(3), [0.6, 0.0, -0.1])  # synthetic scenes sit at the origin; move them onto the table
+
+
+def _in_task_space(demo):
+    return dataclasses.replace(demo, T_world_cam=SHIFT @ demo.T_world_cam, T_world_ee=SHIFT @ demo.T_world_ee)
+
+
 @pytest.fixture(scope="module")
 def store(tmp_path_factory):
     s = DemoStore(tmp_path_factory.mktemp("store") / "demos")
@@ -70,7 +79,7 @@ def store(tmp_path_factory):
 
     encoder = default_components()["encoder"]
     for seed, skill in enumerate(["pick up mug", "pick up mug", "press button"]):
-        s.add(synthetic_demo(seed, skill=skill), encoder=encoder)
+        s.add(_in_task_space(synthetic_demo(seed, skill=skill)), encoder=encoder)
     return s
 
 

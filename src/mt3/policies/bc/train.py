@@ -135,13 +135,20 @@ def _save_state(path: Path, model: BCModel, optim: torch.optim.Optimizer, rng: n
     tmp.replace(path)
 
 
+RESUME_FREE_KEYS = ("steps", "log_every", "checkpoint_every")  # may change between runs (e.g. train longer)
+
+
+def _resumable(config: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in config.items() if k not in RESUME_FREE_KEYS}
+
+
 def _load_state(path: Path, model: BCModel, optim: torch.optim.Optimizer, rng: np.random.Generator,
                 config: BCConfig) -> int:
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:
         raise ModelError(f"cannot resume from {path}: {exc}; delete it to start over") from exc
-    if json.loads(payload["config"]) != json.loads(json.dumps(config.to_dict())):
+    if _resumable(json.loads(payload["config"])) != _resumable(json.loads(json.dumps(config.to_dict()))):
         raise ModelError(f"{path} was written with another BC config; delete {path.parent} or use resume=False")
     model.load_state_dict(payload["model"])
     optim.load_state_dict(payload["optim"])
