@@ -114,7 +114,7 @@ class Demo:
                                        f"got {self.skill!r}; use {' '.join(self.skill.lower().split())!r}")
         self._validate_images()
         self.K = _finite_array(self.K, "K", (3, 3), np.float64)
-        if self.K[0, 0] <= 0 or self.K[1, 1] <= 0 or not np.allclose(self.K[2], [0.0, 0.0, 1.0]):
+        if self.K[0, 0] <= 0 or self.K[1, 1] <= 0 or np.abs(self.K[2] - np.array([0.0, 0.0, 1.0])).max() > 1e-9:
             raise InvalidDemo("K", f"intrinsics need fx, fy > 0 and last row [0, 0, 1], got {self.K.tolist()}")
         self.T_world_cam = _pose_array(self.T_world_cam, "T_world_cam", single=True)
         self.T_world_ee = _pose_array(self.T_world_ee, "T_world_ee", single=False)
@@ -201,8 +201,9 @@ def _pose_array(value: Any, name: str, single: bool) -> np.ndarray:
     if arr.ndim != (2 if single else 3) or arr.shape[-2:] != (4, 4):
         raise InvalidDemo(name, f"must have shape {want}, got {arr.shape}")
     batch = arr.reshape(-1, 4, 4)
-    if not np.allclose(batch[:, 3], [0.0, 0.0, 0.0, 1.0], atol=1e-9):
-        i = int(np.argmax(~np.all(np.isclose(batch[:, 3], [0.0, 0.0, 0.0, 1.0], atol=1e-9), axis=1)))
+    row_err = np.abs(batch[:, 3] - np.array([0.0, 0.0, 0.0, 1.0])).max(axis=1)
+    if row_err.max() > 1e-9:
+        i = int(np.argmax(row_err > 1e-9))
         raise InvalidDemo(name, f"pose {i} last row must be [0, 0, 0, 1], got {batch[i, 3].tolist()}")
     if not so3.is_rotation(batch[:, :3, :3], atol=_POSE_ATOL):
         i = next(k for k in range(batch.shape[0]) if not so3.is_rotation(batch[k, :3, :3], atol=_POSE_ATOL))

@@ -19,7 +19,6 @@ class EmbeddingMirror:
         self.version = -1
         self._ids: list[str] = []
         self._skill_of: list[str] = []
-        self._id_set: set[str] = set()
         self._groups: dict[tuple[str | None, int], tuple[np.ndarray, np.ndarray]] = {}
 
     def load(self, version: int, table: pa.Table) -> None:
@@ -43,7 +42,7 @@ class EmbeddingMirror:
             for skill in set(row_skills.tolist()):
                 sel = row_skills == skill
                 groups[(skill, int(dim))] = (ids_arr[rows][sel], np.ascontiguousarray(mat[sel]))
-        self._ids, self._skill_of, self._id_set = ids, skills, set(ids)
+        self._ids, self._skill_of = ids, skills
         self._groups = groups
         self.version = version
 
@@ -54,9 +53,6 @@ class EmbeddingMirror:
 
     def skills(self) -> list[str]:
         return sorted(set(self._skill_of))
-
-    def __contains__(self, demo_id: str) -> bool:
-        return demo_id in self._id_set
 
     def search(self, query: np.ndarray, skill: str | None, k: int) -> list[tuple[str, float]]:
         """Top-k (id, cosine) among rows of `skill` (all if None) whose embedding has the query's dim."""

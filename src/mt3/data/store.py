@@ -14,6 +14,7 @@ import json
 import os
 import time
 import uuid
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from datetime import timedelta
 from pathlib import Path
@@ -21,8 +22,9 @@ from typing import Any, TypeVar
 
 import lancedb
 import numpy as np
+import pyarrow as pa
 
-from mt3.data import schema
+from mt3.data import codec, schema
 from mt3.data.demo import Demo, points_or_raise, utc_now_iso
 from mt3.data.mirror import EmbeddingMirror
 from mt3.errors import DemoNotFound, MT3Error, StoreError, StoreVersionError
@@ -178,12 +180,10 @@ class DemoStore:
         """Recompute every row's embedding with `encoder` from its stored cloud, in one commit; returns the count."""
         if isinstance(encoder, str) or not hasattr(encoder, "encode"):
             raise StoreError("reembed needs a GeometryEncoder object with encode(points_world) and a name")
-        import pyarrow as pa
-
         ids, embs = [], []
         for batch in self._scan(["id", "points", "n_points"], batch_size):
             for row in batch:
-                points = schema.codec.decode_array(row["points"], "<f4", (row["n_points"], 3), "points")
+                points = codec.decode_array(row["points"], "<f4", (row["n_points"], 3), "points")
                 ids.append(row["id"])
                 embs.append(schema.check_embedding(encoder.encode(points)).tolist())
         if not ids:
@@ -199,8 +199,6 @@ class DemoStore:
         With the default (drop every old version) run it only while no other process uses the store.
         """
         before = disk_usage(self.path)
-        import warnings
-
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
             self._write(lambda: self._table.optimize(cleanup_older_than=older_than))
@@ -240,7 +238,7 @@ class DemoStore:
     def points(self, demo_id: str) -> np.ndarray:
         """(M, 3) float32 stored object cloud, world frame, downsampled at `voxel_size`."""
         row = self._row(demo_id, ["id", "points", "n_points"])
-        return schema.codec.decode_array(row["points"], "<f4", (row["n_points"], 3), "points")
+        return codec.decode_array(row["points"], "<f4", (row["n_points"], 3), "points")
 
     def embedding(self, demo_id: str) -> np.ndarray | None:
         """The stored (D,) float32 embedding (not normalised), or None if the demo has none."""
@@ -273,7 +271,7 @@ class DemoStore:
         return self._count(None)
 
     def __contains__(self, demo_id: object) -> bool:
-        return isinstance(demo_id, str) and demo_id in self._fresh_mirror()
+        return isinstance(demo_id, str) and self._count(_id_filter(demo_id)) > 0
 
     def __repr__(self) -> str:
         return f"DemoStore({str(self.path)!r}, {len(self)} demos)"
@@ -298,8 +296,11 @@ class DemoStore:
         return rows[0]
 
     def _scan(self, columns: list[str], batch_size: int) -> Iterator[list[dict[str, Any]]]:
-        table = self._read(lambda: self._table.search().select(columns).limit(None).to_arrow())
-        for batch in table.to_batches(max_chunksize=batch_size):
+        reader = self._read(lambda: iter(self._table.search().select(columns).limit(None).to_batches(batch_size)))
+        while True:
+            batch = self._read(lambda: next(reader, None))
+            if batch is None:
+                return
             yield batch.to_pylist()
 
     def _count(self, where: str | None) -> int:
