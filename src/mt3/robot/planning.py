@@ -25,7 +25,7 @@ class PlannerConfig:
     space L2). Velocity/acceleration limits apply per joint."""
 
     time_limit_s: float = 2.0
-    simplify_time_s: float = 0.3
+    simplify_time_s: float = 0.2
     range: float = 0.0  # 0: OMPL's default step
     resolution: float = 0.01
     max_velocity: float = 1.0  # rad/s per joint
@@ -65,6 +65,14 @@ def _seed_once(seed: int) -> None:
         _SEEDED = True
 
 
+def segment_is_valid(q_a: np.ndarray, q_b: np.ndarray, is_valid: ValidityFn,
+                     resolution: float) -> bool:
+    """True if every state on the straight joint-space segment (checked every `resolution`
+    rad, end excluded, start excluded) is valid."""
+    n = int(np.ceil(np.linalg.norm(q_b - q_a) / resolution))
+    return all(is_valid(q_a + (q_b - q_a) * (k / n)) for k in range(1, n))
+
+
 def plan_path(q_start: np.ndarray, q_goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,
               is_valid: ValidityFn, config: PlannerConfig | None = None,
               seed: int = 0) -> np.ndarray:
@@ -83,8 +91,8 @@ def plan_path(q_start: np.ndarray, q_goal: np.ndarray, lower: np.ndarray, upper:
             raise PlanningFailed(f"{label} configuration {np.round(q, 3)} is outside joint limits")
         if not is_valid(q):
             raise PlanningFailed(f"{label} configuration is in collision")
-    if np.allclose(q_start, q_goal, atol=1e-6):
-        return np.stack([q_start, q_goal])
+    if segment_is_valid(q_start, q_goal, is_valid, config.resolution):
+        return np.stack([q_start, q_goal])  # the straight line is free: no search needed
     _seed_once(seed)
     space = ob.RealVectorStateSpace(n)
     bounds = ob.RealVectorBounds(n)

@@ -21,14 +21,20 @@ ARM_JOINTS = tuple(f"right_j{i}" for i in range(7))
 #: Home: arm swung to the robot's right, out of the head camera's view of the task space
 #: (TCP at about (-0.10, -0.55, 0.30), pointing down).
 HOME_QPOS = np.array([-2.0206, -1.3757, -0.0287, 1.6843, 0.0066, 1.2627, 1.2653])
-#: Tool centre point: midway between the closed fingertip pads, on the adapter's z axis (m).
-TCP_OFFSET = 0.155
+#: Working posture (robosuite's Sawyer neutral: elbow up, gripper down over the table); IK is
+#: regularised toward it and goal IK solutions near it are preferred.
+READY_QPOS = np.array([0.0, -1.18, 0.0, 2.18, 0.0, 0.57, 3.3161])
+#: Tool centre point on the adapter z axis (m): the fingertip pad centre when half closed (the
+#: pads sit 1.1 cm behind it fully open and 0.5 cm beyond it fully closed).
+TCP_OFFSET = 0.14
 #: Joint position servo gains (kp N m / rad, kv N m s / rad) for the shoulder..wrist joints.
 #: kv = 2 * 0.8 * sqrt(kp * I_eff) with I_eff ~ [1, 1, .5, .5, .2, .2, .1] kg m^2 (10 cm circle
 #: tracked within ~2 mm at 30 Hz).
 ARM_KP = np.array([2400.0, 2400.0, 1500.0, 1500.0, 600.0, 600.0, 300.0])
 ARM_KV = np.array([78.0, 78.0, 44.0, 44.0, 17.5, 17.5, 8.8])
 ARM_FORCE = np.array([80.0, 80.0, 40.0, 40.0, 9.0, 9.0, 9.0])
+GRIPPER_ARMATURE = 0.005
+GRIPPER_DAMPING = 0.1
 #: Geom groups: 0-2 rendered by the head camera, 3 robot collision proxies, 4 the robot's own head.
 COLLISION_GROUP = 3
 HEAD_GROUP = 4
@@ -71,7 +77,40 @@ def _load_gripper(assets: Path) -> mujoco.MjSpec:
     for body in grip.bodies:
         if body.name:
             body.gravcomp = 1.0
+    for joint in grip.joints:
+        joint.armature = GRIPPER_ARMATURE
+        joint.damping = GRIPPER_DAMPING
+    _make_parallel_linkage(grip)
     return grip
+
+
+#: (joint, coefficient): every linkage joint mimics finger_joint (as the 2F-85 URDF does).
+_MIMIC = (("left_inner_knuckle_joint", 1.0), ("left_inner_finger_joint", -1.0),
+          ("right_outer_knuckle_joint", 1.0), ("right_inner_knuckle_joint", 1.0),
+          ("right_inner_finger_joint", -1.0))
+
+
+def _make_parallel_linkage(grip: mujoco.MjSpec) -> None:
+    """Turn robosuite's soft tendon-coupled 2F-85 into a rigid 1-DoF parallel gripper.
+
+    robosuite couples the six linkage joints by weak tendon springs and lets the linkage
+    meshes collide with each other; in MuJoCo 3.3.0 that linkage flops and jams. Here the
+    joints follow finger_joint by joint equalities (parallel fingertip pads at every width),
+    gripper-internal contacts are excluded and one position actuator drives finger_joint.
+    """
+    for tendon in list(grip.tendons):
+        tendon.delete()
+    for act in list(grip.actuators):
+        if act.name != "finger_1":
+            act.delete()
+    for joint, coef in _MIMIC:
+        grip.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1=joint, name2="finger_joint",
+                          data=[0.0, coef, 0.0, 0.0, 0.0] + [0.0] * 6,
+                          solref=[0.005, 1.0])
+    names = [b.name for b in grip.bodies if b.name]
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            grip.add_exclude(bodyname1=a, bodyname2=b)
 
 
 def _patch_robot(robot: mujoco.MjSpec) -> None:
@@ -101,6 +140,8 @@ def _patch_robot(robot: mujoco.MjSpec) -> None:
     for name in ("head", "screen"):
         for geom in robot.body(name).geoms:
             geom.group = max(geom.group, HEAD_GROUP)  # the head camera sits inside the head
+    # The base is welded to the world, so MuJoCo's parent-child filter does not cover it.
+    robot.add_exclude(bodyname1="right_arm_base_link", bodyname2="right_l0")
     robot.body("right_hand").add_site(name="gripper_mount", pos=[0, 0, 0])
 
 

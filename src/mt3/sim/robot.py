@@ -3,6 +3,7 @@ position actuators, Robotiq open/close, head-camera capture, OMPL planning with 
 """
 from __future__ import annotations
 
+import copy
 import functools
 import time
 
@@ -17,12 +18,29 @@ from mt3.sim import assets
 from mt3.sim.world import SimWorld
 
 TCP_SITE = f"{assets.GRIPPER_PREFIX}tcp"
+#: Contacts shallower than this (m) do not count as collisions when planning.
+PENETRATION_TOL = 1e-4
 
 
 @functools.lru_cache(maxsize=1)
 def _ik_model() -> mujoco.MjModel:
     """Arm + gripper only (same kinematics as every scene), compiled once per process."""
     return assets.arm_spec().compile()
+
+
+def _planning_model(world: SimWorld) -> mujoco.MjModel:
+    """A copy of the world model whose collision bits only generate robot contacts: arm-arm,
+    arm-gripper, arm-scene and gripper-scene (no gripper-internal, no scene-scene pairs)."""
+    model = copy.copy(world.model)
+    body = model.geom_bodyid
+    colliding = (model.geom_contype != 0) | (model.geom_conaffinity != 0)
+    arm = colliding & world.robot_bodies[body] & ~world.gripper_bodies[body]
+    grip = colliding & world.gripper_bodies[body]
+    scene = colliding & ~world.robot_bodies[body]
+    model.geom_contype[arm], model.geom_conaffinity[arm] = 1, 1 | 2 | 4
+    model.geom_contype[grip], model.geom_conaffinity[grip] = 2, 4
+    model.geom_contype[scene], model.geom_conaffinity[scene] = 4, 0
+    return model
 
 
 class SimRobot:
@@ -34,10 +52,14 @@ class SimRobot:
                  planner_config: PlannerConfig | None = None, seed: int = 0):
         self.world = world
         self.ik = DifferentialIK(_ik_model(), TCP_SITE, assets.ARM_JOINTS,
-                                 posture=world.home_qpos, config=ik_config)
+                                 posture=assets.READY_QPOS, config=ik_config)
         self.planner_config = planner_config or PlannerConfig(rate_hz=self.control_hz)
         self.rng = np.random.default_rng(seed)
-        self._scratch = mujoco.MjData(world.model)
+        self._plan_model = _planning_model(world)
+        self._scratch = mujoco.MjData(self._plan_model)
+        bodies = world.model.geom_bodyid
+        self._robot_geom = world.robot_bodies[bodies]
+        self._gripper_geom = world.gripper_bodies[bodies]
         self._n_plans = 0
 
     # ------------------------------------------------------------------ Robot protocol
@@ -75,34 +97,33 @@ class SimRobot:
         return self.world.capture()
 
     # ------------------------------------------------------------------ planning
-    def _robot_geom(self) -> np.ndarray:
-        return self.world.robot_bodies[self.world.model.geom_bodyid]
-
     def _contact_pairs(self, data: mujoco.MjData) -> set[tuple[int, int]]:
         """Penetrating geom pairs involving the robot (gripper-internal pairs ignored)."""
-        robot = self._robot_geom()
-        grip = self.world.gripper_bodies[self.world.model.geom_bodyid]
-        pairs = set()
-        for c in data.contact[: data.ncon]:
-            g1, g2 = int(c.geom1), int(c.geom2)
-            if c.dist >= 0 or not (robot[g1] or robot[g2]):
-                continue
-            if grip[g1] and grip[g2]:
-                continue
-            pairs.add((min(g1, g2), max(g1, g2)))
-        return pairs
+        n = data.ncon
+        if n == 0:
+            return set()
+        geom = data.contact.geom[:n]
+        dist = data.contact.dist[:n]
+        robot, grip = self._robot_geom[geom], self._gripper_geom[geom]
+        keep = (dist < -PENETRATION_TOL) & robot.any(axis=1) & ~grip.all(axis=1)
+        if not keep.any():
+            return set()
+        pairs = np.sort(geom[keep], axis=1)
+        return set(map(tuple, pairs.tolist()))
 
     def _collisions_at(self, q: np.ndarray) -> set[tuple[int, int]]:
         d = self._scratch
         d.qpos[self.world.arm_qpos_adr] = q
-        mujoco.mj_kinematics(self.world.model, d)
-        mujoco.mj_collision(self.world.model, d)
+        mujoco.mj_kinematics(self._plan_model, d)
+        mujoco.mj_collision(self._plan_model, d)
         return self._contact_pairs(d)
 
     def validity_checker(self) -> "callable":
         """is_valid(q (7,)) for the current world state; contacts already present are allowed
         (an object held in the gripper, the resting home posture)."""
         d = self._scratch
+        self._plan_model.body_pos[:] = self.world.model.body_pos  # welded objects may have moved
+        self._plan_model.body_quat[:] = self.world.model.body_quat
         d.qpos[:] = self.world.data.qpos
         d.qvel[:] = 0.0
         allowed = self._collisions_at(self.world.arm_qpos())
@@ -113,14 +134,15 @@ class SimRobot:
         return is_valid
 
     def solve_ik(self, T_world_ee: np.ndarray, n_seeds: int = 6) -> list[np.ndarray]:
-        """IK solutions from several seeds (current q, home, random), nearest-first.
+        """IK solutions from several seeds (current q, the ready posture, home, random), best
+        first (near the current joints and the elbow-up ready posture).
 
         Raises IKFailed if no seed converges.
         """
         q_now = self.world.arm_qpos()
         lo, hi = self.world.arm_limits[:, 0], self.world.arm_limits[:, 1]
-        seeds = [q_now, self.world.home_qpos]
-        seeds += [self.rng.uniform(lo, hi) for _ in range(max(0, n_seeds - 2))]
+        seeds = [q_now, assets.READY_QPOS, self.world.home_qpos]
+        seeds += [self.rng.uniform(lo, hi) for _ in range(max(0, n_seeds - 3))]
         sols, last = [], None
         for seed in seeds:
             try:
@@ -129,7 +151,8 @@ class SimRobot:
                 last = exc
         if not sols:
             raise IKFailed(f"no IK solution for the goal pose from {len(seeds)} seeds: {last}")
-        sols.sort(key=lambda q: float(np.linalg.norm(q - q_now)))
+        sols.sort(key=lambda q: float(np.linalg.norm(q - q_now)
+                                      + np.linalg.norm(q - assets.READY_QPOS)))
         return sols
 
     def plan_to(self, T_world_ee: np.ndarray) -> MotionReport:

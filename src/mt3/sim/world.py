@@ -59,8 +59,7 @@ class SimWorld:
         self.arm_dof_adr = np.array([j.dofadr[0] for j in joints])
         self.arm_act = np.array([m.actuator(f"act_{n}").id for n in assets.ARM_JOINTS])
         self.arm_limits = np.array([j.range for j in joints])
-        self.gripper_act = np.array([m.actuator(f"{assets.GRIPPER_PREFIX}finger_{k}").id
-                                     for k in (1, 2)])
+        self.gripper_act = np.array([m.actuator(f"{assets.GRIPPER_PREFIX}finger_1").id])
         self.gripper_qpos_adr = m.joint(f"{assets.GRIPPER_PREFIX}finger_joint").qposadr[0]
         self.tcp_site = m.site(f"{assets.GRIPPER_PREFIX}tcp").id
         base = m.body("base").id

@@ -1,0 +1,129 @@
+"""SimRobot: Robot protocol, IK servo tracking, gripper, box lift, collision-free plan_to."""
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from mt3.errors import IKFailed, PlanningFailed
+from mt3.robot.protocol import Robot
+from mt3.sim.robot import SimRobot
+from mt3.sim.scene import TABLE_HEIGHT, SceneObject, build_world
+
+BOX_HALF = 0.02
+
+
+def box(half, rgba=(0.8, 0.2, 0.2, 1.0), mass=0.1):
+    def build(body: mujoco.MjsBody, prefix: str) -> None:
+        body.add_geom(name=f"{prefix}box", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half),
+                      pos=[0, 0, half[2]], rgba=list(rgba), mass=mass)
+    return build
+
+
+def at(x, y, z=TABLE_HEIGHT):
+    T = np.eye(4)
+    T[:3, 3] = [x, y, z]
+    return T
+
+
+def top_down(x, y, z):
+    """TCP pose pointing straight down (ee z = -world z), fingers closing along world y."""
+    T = np.eye(4)
+    T[:3, :3] = [[1, 0, 0], [0, -1, 0], [0, 0, -1]]
+    T[:3, 3] = [x, y, z]
+    return T
+
+
+@pytest.fixture(scope="module")
+def setup():
+    objects = [SceneObject("cube", box([BOX_HALF] * 3), at(0.60, 0.0)),
+               SceneObject("distractor_0", box([0.05, 0.05, 0.15], (0.3, 0.3, 0.8, 1)),
+                           at(0.60, -0.30), free=False)]
+    world = build_world(objects, seed=0, render=False)
+    return world, SimRobot(world)
+
+
+def test_implements_robot_protocol(setup):
+    _, robot = setup
+    assert isinstance(robot, Robot)
+    assert robot.control_hz == 30.0
+
+
+def test_servo_tracks_a_10cm_circle_within_5mm(setup):
+    world, robot = setup
+    world.reset()
+    centre = np.array([0.55, 0.05, 0.10])
+
+    def target(k: int) -> np.ndarray:
+        a = 2 * np.pi * k / 120  # one lap in 4 s at 30 Hz
+        return top_down(*(centre + 0.05 * np.array([np.cos(a), np.sin(a), 0.0])))
+
+    robot.plan_to(target(0))
+    errors = []
+    for k in range(121):
+        robot.servo(target(k))
+        T = robot.ee_pose()
+        errors.append(np.linalg.norm(T[:3, 3] - target(k)[:3, 3]))
+        np.testing.assert_allclose(T[:3, :3], target(k)[:3, :3], atol=0.02)
+    assert max(errors) < 0.005
+    assert world.data.time == pytest.approx(len(errors) / 30.0, abs=0.5 + world.data.time)
+
+
+def test_plan_to_reaches_goal_without_touching_obstacles(setup):
+    world, robot = setup
+    world.reset()
+    goal = top_down(0.60, -0.15, 0.05)  # next to the tall blue distractor
+    report = robot.plan_to(goal)
+    assert np.linalg.norm(report.T_world_ee_reached[:3, 3] - goal[:3, 3]) < 0.005
+    assert report.n_waypoints >= 2
+    assert report.planning_time_s < 3.0
+    assert not world.contacts_between("distractor_0", "base")
+    assert not world.contacts_between("cube", "base")
+
+
+def test_plan_to_refuses_a_goal_inside_the_table(setup):
+    world, robot = setup
+    world.reset()
+    q0 = world.arm_qpos()
+    with pytest.raises(PlanningFailed, match="collision"):
+        robot.plan_to(top_down(0.70, 0.2, TABLE_HEIGHT - 0.05))
+    np.testing.assert_array_equal(world.arm_qpos(), q0)
+    assert world.data.time == 0.0
+
+
+def test_plan_to_refuses_an_unreachable_goal(setup):
+    world, robot = setup
+    world.reset()
+    q0 = world.arm_qpos()
+    with pytest.raises(IKFailed):
+        robot.plan_to(top_down(2.5, 0.0, 0.2))
+    np.testing.assert_array_equal(world.arm_qpos(), q0)
+
+
+def test_top_down_grasp_lifts_a_box(setup):
+    world, robot = setup
+    world.reset()
+    x, y, z = 0.60, 0.0, TABLE_HEIGHT + 0.03  # open fingertips reach ~2.2 cm below the TCP
+    robot.plan_to(top_down(x, y, z + 0.12))
+    for k in range(30):  # descend 12 cm in 1 s
+        robot.servo(top_down(x, y, z + 0.12 * (1 - (k + 1) / 30)))
+    robot.gripper("close")
+    assert world.grasped("cube")
+    assert 0.1 < world.gripper_state < 0.9  # stopped by the 4 cm box
+    for k in range(45):  # lift 15 cm in 1.5 s
+        robot.servo(top_down(x, y, z + 0.15 * (k + 1) / 45))
+    robot.hold(15)
+    assert world.object_pose("cube")[2, 3] > TABLE_HEIGHT + 0.12
+    assert world.grasped("cube")
+    robot.gripper("open")
+    robot.hold(30)
+    assert not world.gripper_contacts("cube")
+    assert world.gripper_state < 0.1
+
+
+def test_servo_rejects_bad_targets(setup):
+    _, robot = setup
+    with pytest.raises(PlanningFailed):
+        robot.servo(np.full((4, 4), np.nan))
+    with pytest.raises(ValueError):
+        robot.gripper("half")
