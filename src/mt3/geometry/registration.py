@@ -79,9 +79,11 @@ def gicp(
     init: np.ndarray | None = None,
     max_iterations: int = 30,
     knn: int = 20,
+    relative_tolerance: float = 1e-6,
 ) -> RegistrationResult:
     """Open3D generalized ICP (Segal et al. 2009) of source onto target, starting from init.
 
+    Stops after max_iterations or when fitness and RMSE change by less than relative_tolerance.
     fitness: fraction of source points with a target point within max_correspondence_distance;
     inlier_rmse: RMSE of those correspondences (m).
     """
@@ -93,7 +95,8 @@ def gicp(
         float(max_correspondence_distance),
         _check_init(init),
         _reg.TransformationEstimationForGeneralizedICP(),
-        _reg.ICPConvergenceCriteria(relative_fitness=1e-6, relative_rmse=1e-6, max_iteration=int(max_iterations)),
+        _reg.ICPConvergenceCriteria(relative_fitness=float(relative_tolerance), relative_rmse=float(relative_tolerance),
+                                    max_iteration=int(max_iterations)),
     )
     T = np.asarray(result.transformation, dtype=np.float64).copy()
     return RegistrationResult(T, float(result.fitness), float(result.inlier_rmse))

@@ -60,9 +60,10 @@ class RegistrationConfig:
     search_iterations: int = 6
     search_keep: int = 4
     search_max_distance: float = 0.02
-    n_refine: int = 2
+    n_refine: int = 1
     gicp_max_correspondence_distance: float = 0.008
     gicp_max_iterations: int = 20
+    gicp_tolerance: float = 1e-6
     fitness_distance: float = 0.01
     min_fitness: float = 0.5
     max_inlier_rmse: float = 0.006
@@ -76,7 +77,7 @@ class RegistrationConfig:
         for name in ("n_yaw_hypotheses", "search_points", "search_iterations", "search_keep", "n_refine", "gicp_max_iterations"):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
-        for name in ("voxel_size", "search_offset", "search_step", "search_max_distance", "gicp_max_correspondence_distance", "fitness_distance", "max_inlier_rmse"):
+        for name in ("voxel_size", "search_offset", "search_step", "search_max_distance", "gicp_max_correspondence_distance", "gicp_tolerance", "fitness_distance", "max_inlier_rmse"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be a positive number of metres, got {getattr(self, name)}")
         if not 0 <= self.min_fitness <= 1:
@@ -223,7 +224,8 @@ class RegistrationPoseEstimator:
         src_o3d, tgt_o3d = registration.prepare(src), registration.prepare(tgt)
         best: tuple[float, np.ndarray] | None = None
         for init in candidates[: cfg.n_refine]:
-            T = registration.gicp(src_o3d, tgt_o3d, cfg.gicp_max_correspondence_distance, init, cfg.gicp_max_iterations).T_target_source
+            T = registration.gicp(src_o3d, tgt_o3d, cfg.gicp_max_correspondence_distance, init, cfg.gicp_max_iterations,
+                                  relative_tolerance=cfg.gicp_tolerance).T_target_source
             if cfg.dof == "4dof":
                 T = se3.project_4dof(T, center)
             score = self._weighted_overlap(T, src, tgt, w_src, w_tgt, trees)

@@ -1,0 +1,89 @@
+"""Benchmark RegistrationPoseEstimator and VoxelOccupancyEncoder on ray-cast partial views.
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/pose_registration.py --n 20 --points 2048
+
+Scenes: an L-shaped block and a mug-like cylinder with a handle, seen from a camera placed like the
+simulator's head camera; the live object is the demo object rotated by a random yaw in the regime
+(+-45 or +-180 deg) about its centre and shifted up to 10 cm. Success: <= 5 mm at the object centre
+and <= 2 deg. Prints success rates, wall-clock times (median, p90) and CPU time per call (CPU time is the
+fairer number on a shared machine; OMP_NUM_THREADS=1 keeps Open3D from spinning idle threads).
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import open3d as o3d
+
+from mt3.errors import RegistrationFailed
+from mt3.geometry import pointcloud as pc
+from mt3.geometry import raycast, se3
+from mt3.perception.encoders import VoxelOccupancyEncoder
+from mt3.perception.pose import RegistrationConfig, RegistrationPoseEstimator
+
+H, W = 240, 320
+K = np.array([[300.0, 0.0, 160.0], [0.0, 300.0, 120.0], [0.0, 0.0, 1.0]])
+T_WORLD_CAM = raycast.look_at([0.02, 0.0, 0.8], [0.62, 0.0, -0.1])
+
+
+def shapes() -> dict[str, o3d.geometry.TriangleMesh]:
+    l_block = o3d.geometry.TriangleMesh.create_box(0.14, 0.04, 0.06) + o3d.geometry.TriangleMesh.create_box(0.04, 0.08, 0.06)
+    body = o3d.geometry.TriangleMesh.create_cylinder(0.04, 0.10, resolution=40).translate([0, 0, 0.05])
+    handle = o3d.geometry.TriangleMesh.create_box(0.03, 0.012, 0.06).translate([0.04, -0.006, 0.02])
+    return {"l_block": l_block, "mug": body + handle}
+
+
+def view(mesh, T_world_obj, rng, n_points):
+    depth = raycast.raycast_depth([raycast.place(mesh, T_world_obj)], K, T_WORLD_CAM, H, W)
+    depth = np.where(depth > 0, depth + rng.normal(0.0, 0.001, depth.shape), 0.0).astype(np.float32)
+    pts = pc.depth_to_points_world(depth, K, T_WORLD_CAM)
+    return pts[rng.choice(len(pts), n_points, replace=len(pts) < n_points)]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, default=20, help="scenes per shape and regime")
+    ap.add_argument("--points", type=int, default=2048, help="points per cloud")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    rng = np.random.default_rng(args.seed)
+    encoder = VoxelOccupancyEncoder()
+    enc_times = []
+    for regime in (45.0, 180.0):
+        est = RegistrationPoseEstimator(RegistrationConfig(yaw_range_deg=regime))
+        for name, mesh in shapes().items():
+            ok, times, cpu, refused = 0, [], [], 0
+            for _ in range(args.n):
+                T_demo = se3.make_4dof(rng.uniform(0.5, 0.75), rng.uniform(-0.25, 0.25), 0.03, rng.uniform(-np.pi, np.pi))
+                c = T_demo[:3, 3]
+                yaw = np.deg2rad(rng.uniform(-regime, regime))
+                T_delta = se3.compose(se3.make_4dof(rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), 0.0, 0.0),
+                                      se3.make_4dof(*c, 0.0), se3.make_4dof(0, 0, 0, yaw), se3.make_4dof(*(-c), 0.0))
+                demo = view(mesh, T_demo, rng, args.points)
+                live = view(mesh, se3.compose(T_delta, T_demo), rng, args.points)
+                t0 = time.perf_counter()
+                encoder.encode(live)
+                enc_times.append(time.perf_counter() - t0)
+                t0, c0 = time.perf_counter(), time.process_time()
+                try:
+                    res = est.estimate(demo, live)
+                except RegistrationFailed:
+                    refused += 1
+                    continue
+                finally:
+                    times.append(time.perf_counter() - t0)
+                    cpu.append(time.process_time() - c0)
+                t_err = np.linalg.norm(se3.apply(res.T_delta, c[None]) - se3.apply(T_delta, c[None]))
+                r_err = se3.rotation_distance(res.T_delta, T_delta)
+                ok += int(t_err <= 0.005 and r_err <= np.deg2rad(2.0))
+            ms, cpu_ms = np.array(times) * 1000.0, np.array(cpu) * 1000.0
+            print(f"yaw +-{regime:.0f} deg  {name:8s}  success {ok}/{args.n}  refused {refused}  "
+                  f"wall median {np.median(ms):.1f} ms  p90 {np.percentile(ms, 90):.1f} ms  "
+                  f"CPU median {np.median(cpu_ms):.1f} ms")
+    ems = np.array(enc_times) * 1000.0
+    print(f"VoxelOccupancyEncoder ({args.points} points): median {np.median(ems):.2f} ms  p90 {np.percentile(ems, 90):.2f} ms")
+
+
+if __name__ == "__main__":
+    main()
