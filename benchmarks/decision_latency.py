@@ -4,7 +4,9 @@ Times `PhasedPolicy.reset` of the MT3 policy (skill matching, ground-truth segme
 back-projection, geometry embedding, skill-filtered cosine search, reading the retrieved demo,
 registration and trajectory transfer); rendering and motion planning are excluded.
 Demos are synthetic: ray-cast RGB-D of box / prism objects (about 2,000 object pixels) at random
-4-DoF poses, spread over many micro skills, in a fresh DemoStore per size.
+4-DoF poses, spread over many micro skills, in a fresh DemoStore per size. Timings are steady
+state: the first query is a warm-up and each skill's target noun has been looked up once.
+Failed decisions (e.g. RegistrationFailed) are timed too and counted by type.
 
     .venv/bin/python benchmarks/decision_latency.py --sizes 10 1000 10000 --queries 30
 """
@@ -89,6 +91,9 @@ def run(sizes: list[int], n_queries: int, seed: int) -> list[dict]:
             store, skills, pool, keys, pool_of = build_store(Path(tmp) / "store", n, rng, encoder)
             build_s = time.perf_counter() - t
             policy = make_mt3_policy(store, **components)
+            retriever = policy.alignment.retrieval.retriever
+            for skill in skills:  # steady state: each skill's target noun looked up once (cached per skill)
+                retriever.object_name(skill)
             stored = sorted(set(keys))
             queries = []
             for q in range(n_queries + 1):

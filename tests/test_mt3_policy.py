@@ -119,3 +119,37 @@ def test_failures_raise_before_motion(store: DemoStore) -> None:
     plate = box_object((0.22, 0.16, 0.015), handle=False)
     with pytest.raises(RegistrationFailed):
         policy.reset(_live(np.eye(4), parts=plate), "pick up the box")
+
+
+def test_replay_retimed_for_robot_rate(store: DemoStore) -> None:
+    policy = make_mt3_policy(store, control_hz=10.0)
+    obs = _live(se3.make_4dof(0.02, 0.0, 0.0, 0.1))
+    plan = policy.reset(obs, "pick up the box")
+    demo = store.get(plan.demo_id)
+    obs.T_world_ee = policy.act(obs).T_world_ee
+    steps = []
+    while not steps or not steps[-1].done:
+        steps.append(policy.act(obs))
+        obs.T_world_ee = steps[-1].T_world_ee
+    assert len(steps) == round(demo.duration * 10.0)  # 30 Hz demo replayed at 10 Hz
+    trans, _ = _pose_error(steps[-1].T_world_ee, plan.T_delta @ demo.T_world_ee[-1])
+    assert trans < 1e-6
+
+
+def test_replay_phase_retrieves_itself_for_bc_ret(store: DemoStore) -> None:
+    from mt3.api import default_components
+    from mt3.errors import RetrievalFailed
+    from mt3.policies.retrieval_phases import ReplayInteraction, RetrievalStep
+
+    parts = default_components()
+    obs = _live(np.eye(4))
+    with pytest.raises(RetrievalFailed):
+        ReplayInteraction(store).reset(obs, "pick up the box", Plan("bc-ret", "pick up the box"))
+    step = RetrievalStep(store, segmenter=parts["segmenter"], encoder=parts["encoder"])
+    replay = ReplayInteraction(store, retrieval=step)
+    plan = Plan("bc-ret", "pick up the box")
+    replay.reset(obs, "pick up the box", plan)
+    assert plan.demo_id == store.list(skill="pick up box")[0] and plan.T_delta is None
+    first = replay.act(obs)
+    demo = store.get(plan.demo_id)
+    np.testing.assert_allclose(first.T_world_ee, obs.T_world_ee @ se3.inverse(demo.T_world_ee[0]) @ demo.T_world_ee[1])

@@ -6,7 +6,13 @@ import pytest
 
 from mt3.errors import InvalidTransform
 from mt3.geometry import se3, so3
-from mt3.policies.transfer import ee_frame_deltas, replay_targets, transfer_alignment, transfer_trajectory
+from mt3.policies.transfer import (
+    ee_frame_deltas,
+    replay_targets,
+    resample_trajectory,
+    transfer_alignment,
+    transfer_trajectory,
+)
 
 
 def _demo_trajectory(rng: np.random.Generator, n: int = 40) -> np.ndarray:
@@ -67,3 +73,23 @@ def test_bad_inputs_raise() -> None:
         ee_frame_deltas(bad)
     with pytest.raises(InvalidTransform):
         replay_targets(np.eye(3), np.zeros((0, 4, 4)))
+
+
+def test_resample_to_robot_rate() -> None:
+    demo = _demo_trajectory(np.random.default_rng(5), n=31)  # 1 s at 30 Hz
+    gripper = (np.arange(31) >= 15).astype(float)
+    t = np.arange(31) / 30.0
+    T10, g10 = resample_trajectory(demo, gripper, t, 10.0)
+    assert T10.shape == (11, 4, 4)
+    np.testing.assert_allclose(T10, demo[::3], atol=1e-9)  # 10 Hz samples coincide with every third
+    np.testing.assert_array_equal(g10, gripper[::3])
+    T60, g60 = resample_trajectory(demo, gripper, t, 60.0)
+    assert T60.shape == (61, 4, 4)
+    np.testing.assert_allclose(T60[::2], demo, atol=1e-9)
+    mid = se3.interpolate(demo[0], demo[1], 0.5)
+    np.testing.assert_allclose(T60[1], mid, atol=1e-9)
+    assert g60[29] == 0.0 and g60[30] == 1.0
+    same, g_same = resample_trajectory(demo, gripper, t, 30.0)
+    np.testing.assert_allclose(same, demo, atol=1e-9)
+    with pytest.raises(InvalidTransform):
+        resample_trajectory(demo, gripper[:-1], t, 30.0)

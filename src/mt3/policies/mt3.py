@@ -9,10 +9,12 @@ from mt3.retrieval.hierarchical import HierarchicalRetriever
 
 
 def make_mt3_policy(store: Any, *, checkpoint: Any = None, encoder: Any = None, estimator: Any = None,
-                    segmenter: Any = None, k: int = 5, **matcher_options: Any) -> PhasedPolicy:
+                    segmenter: Any = None, k: int = 5, control_hz: float | None = None,
+                    **matcher_options: Any) -> PhasedPolicy:
     """The MT3 policy over `store`. Components left None come from `mt3.api.default_components()`.
 
     checkpoint: unused (MT3 trains nothing per task); accepted for the shared factory signature.
+    k: top-k kept in the Plan. control_hz: robot control rate for the replay (None: the demo's rate).
     matcher_options: SkillMatcher options (threshold, margin, embedder).
     """
     del checkpoint
@@ -23,4 +25,4 @@ def make_mt3_policy(store: Any, *, checkpoint: Any = None, encoder: Any = None, 
     retriever = HierarchicalRetriever(store, defaults["encoder"], **matcher_options)
     alignment = RetrievalAlignment(store, segmenter=defaults["segmenter"], encoder=defaults["encoder"],
                                    estimator=defaults["estimator"], retriever=retriever, k=k, demos=demos)
-    return PhasedPolicy("mt3", alignment, ReplayInteraction(store, demos=demos), closed_loop=False)
+    return PhasedPolicy("mt3", alignment, ReplayInteraction(store, demos=demos, control_hz=control_hz), closed_loop=False)

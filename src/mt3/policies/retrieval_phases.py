@@ -16,7 +16,7 @@ import numpy as np
 
 from mt3.data.demo import Demo
 from mt3.policies.base import Action, Plan
-from mt3.policies.transfer import ee_frame_deltas, replay_targets, transfer_alignment
+from mt3.policies.transfer import ee_frame_deltas, replay_targets, resample_trajectory, transfer_alignment
 from mt3.retrieval.hierarchical import HierarchicalRetriever
 from mt3.robot.protocol import Observation
 
@@ -127,9 +127,17 @@ class ReplayInteraction:
 
     Uses `plan.demo_id` when an alignment phase retrieved one (Ret-Ret); otherwise `retrieval`
     (a RetrievalStep, for BC-Ret) retrieves the demo from the current observation.
+    control_hz: the robot's control rate; when it differs from the demo's `rate_hz` the demo is re-timed
+    so that one `act` is one control period (None: replay one demo sample per step).
     """
 
-    def __init__(self, store: Any, *, retrieval: RetrievalStep | None = None, demos: _DemoCache | None = None):
+    def __init__(self, store: Any, *, retrieval: RetrievalStep | None = None, demos: _DemoCache | None = None,
+                 control_hz: float | None = None):
+        if control_hz is not None and not control_hz > 0:
+            from mt3.errors import ConfigError
+
+            raise ConfigError(f"control_hz must be a positive rate in Hz, got {control_hz}")
+        self.control_hz = control_hz
         self.store = store
         self.retrieval = retrieval
         self.demos = demos or (retrieval.demos if retrieval is not None else _DemoCache(store))
@@ -147,9 +155,12 @@ class ReplayInteraction:
 
             raise RetrievalFailed("ReplayInteraction needs plan.demo_id from a retrieval alignment phase, "
                                   "or a RetrievalStep to retrieve the demo itself")
+        T_demo, gripper = demo.T_world_ee, np.asarray(demo.gripper, dtype=np.float64)
+        if self.control_hz is not None and abs(self.control_hz - demo.rate_hz) > 1e-9:
+            T_demo, gripper = resample_trajectory(T_demo, gripper, demo.timestamps, self.control_hz)
         T_start = np.asarray(observation.T_world_ee, dtype=np.float64)
-        self._targets = replay_targets(T_start, ee_frame_deltas(demo.T_world_ee))
-        self._gripper = np.asarray(demo.gripper, dtype=np.float64)
+        self._targets = replay_targets(T_start, ee_frame_deltas(T_demo))
+        self._gripper = gripper
         self._i = 1
         plan.extras["replay_start"] = T_start.tolist()
         plan.extras["replay_steps"] = int(len(self._targets) - 1)

@@ -47,3 +47,28 @@ def replay_targets(T_world_ee_start: np.ndarray, deltas: np.ndarray) -> np.ndarr
     for i, delta in enumerate(d):
         out[i + 1] = out[i] @ delta
     return out
+
+
+def resample_trajectory(T_world_ee: np.ndarray, gripper: np.ndarray, timestamps: np.ndarray, rate_hz: float
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """The demo re-timed at `rate_hz` (for a robot whose control rate differs from the demo's).
+
+    Poses are interpolated on SE(3) between neighbouring samples; the gripper keeps the state of the
+    latest sample at or before each new time. Returns T (M, 4, 4), gripper (M,), same start and end.
+    """
+    T = _trajectory(T_world_ee, "T_world_ee")
+    t = np.asarray(timestamps, dtype=np.float64)
+    g = np.asarray(gripper, dtype=np.float64)
+    if t.shape != (len(T),) or g.shape != (len(T),) or not rate_hz > 0:
+        raise InvalidTransform(f"need timestamps and gripper of shape ({len(T)},) and rate_hz > 0, "
+                               f"got {t.shape}, {g.shape}, {rate_hz}")
+    duration = t[-1] - t[0]
+    m = max(int(round(duration * rate_hz)), 0) + 1
+    t_new = t[0] + np.minimum(np.arange(m) / rate_hz, duration)
+    t_new[-1] = t[-1]
+    i = np.clip(np.searchsorted(t, t_new, side="right") - 1, 0, len(T) - 1)
+    j = np.minimum(i + 1, len(T) - 1)
+    span = np.where(j > i, t[j] - t[i], 1.0)
+    alpha = np.clip((t_new - t[i]) / span, 0.0, 1.0)
+    out = np.stack([se3.interpolate(T[a], T[b], float(w)) for a, b, w in zip(i, j, alpha)])
+    return out, g[i]
