@@ -23,6 +23,7 @@ from mt3.sim.tasks import Episode, Task, make_episode, teleport_arm
 ROBOT_NAME = "sawyer+robotiq85"
 MAX_ROT_SPEED = 1.0        # rad/s during interpolation
 MIN_MASK_PIXELS = 50
+GRIP_TIMEOUT = 2.0         # s at most for the fingers to settle after a gripper command
 
 
 @dataclass
@@ -54,22 +55,37 @@ def _segment(T0: np.ndarray, T1: np.ndarray, speed: float, rate_hz: float) -> np
     return se3.interpolate(T0, T1, np.arange(1, n + 1) / n)
 
 
-def execute(episode: Episode, traj: ScriptedTrajectory, record: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """Servo through the keyframes from the current pose; returns recorded (T_world_ee (N,4,4), gripper (N,))."""
+def execute(episode: Episode, traj: ScriptedTrajectory) -> tuple[np.ndarray, np.ndarray]:
+    """Servo through the keyframes from the current pose; returns recorded (T_world_ee (N,4,4), gripper (N,)).
+
+    After each keyframe the gripper command is applied; the robot holds the pose while the
+    fingers move (until they settle, at most GRIP_TIMEOUT) and then for the keyframe's `wait`.
+    """
     robot, world = episode.robot, episode.world
     rate = robot.control_hz
     poses, grips = [world.T_world_ee], [world.gripper_command]
+
+    def tick(T: np.ndarray) -> None:
+        robot.servo(T)
+        poses.append(world.T_world_ee)
+        grips.append(world.gripper_command)
+
     T_prev = traj.T_world_ee[0]
-    for T_key, key in zip(traj.T_world_ee, traj.keyframes):
-        for T in _segment(T_prev, T_key, key.speed, rate) if T_key is not traj.T_world_ee[0] else []:
-            robot.servo(T)
-            poses.append(world.T_world_ee)
-            grips.append(world.gripper_command)
-        world.set_gripper(key.gripper)
+    for i, (T_key, key) in enumerate(zip(traj.T_world_ee, traj.keyframes)):
+        if i > 0:
+            for T in _segment(T_prev, T_key, key.speed, rate):
+                tick(T)
+        if key.gripper != world.gripper_command:
+            world.set_gripper(key.gripper)
+            prev = world.gripper_state
+            for k in range(int(GRIP_TIMEOUT * rate)):
+                tick(T_key)
+                now = world.gripper_state
+                if k >= 3 and abs(now - prev) < 2e-3:
+                    break
+                prev = now
         for _ in range(int(round(key.wait * rate))):
-            robot.servo(T_key)
-            poses.append(world.T_world_ee)
-            grips.append(world.gripper_command)
+            tick(T_key)
         T_prev = T_key
     return np.stack(poses), np.asarray(grips, dtype=np.float64)
 
@@ -82,8 +98,9 @@ def go_to_start(episode: Episode, traj: ScriptedTrajectory) -> None:
         teleport_arm(world, robot, traj.T_world_ee[0], carry=carry)
     except PlanningFailed as exc:
         raise DemoRejected(f"task {task.id}: start pose unreachable: {exc}") from exc
-    world.set_gripper(traj.keyframes[0].gripper)
-    for _ in range(15):
+    if traj.keyframes[0].gripper != world.gripper_command:
+        robot.gripper("close" if traj.keyframes[0].gripper > 0.5 else "open", timeout_s=GRIP_TIMEOUT)
+    for _ in range(10):
         robot.servo(traj.T_world_ee[0])
 
 

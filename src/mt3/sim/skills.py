@@ -27,7 +27,7 @@ from mt3.sim.objects.base import lookup
 OPEN, CLOSED = 0.0, 1.0
 APPROACH = 0.10          # m above the interaction point for the start pose
 SLOW, FAST = 0.03, 0.08  # m/s
-GRIP_WAIT = 0.8          # s to let the fingers close / open
+GRIP_WAIT = 0.3          # s to hold still after the fingers settled
 #: The fingertips reach this far beyond the TCP (the pad centre) along the approach axis (m).
 TIP_BEYOND_TCP = 0.019
 

@@ -257,9 +257,14 @@ def grasp_secondary(world: Any, robot: Any, task: Task) -> None:
     T_obj_ee = task.skill.secondary_grasp(task.secondary.params)
     T_world_obj = world.T_world_ee @ se3.inverse(T_obj_ee)
     world.set_gripper(1.0)
-    for _ in range(20):            # pin the object while the fingers close
+    prev = world.gripper_state
+    for k in range(60):            # pin the object while the fingers close (until they settle)
         world.set_object_pose(label, T_world_obj)
         robot.hold(1)
+        now = world.gripper_state
+        if k >= 5 and abs(now - prev) < 1e-3:
+            break
+        prev = now
     robot.hold(10)
     if not world.grasped(label):
         raise SimError(f"task {task.id}: the {label} did not stay in the gripper at reset")
