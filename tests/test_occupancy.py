@@ -60,18 +60,25 @@ def test_tiny_model_overfits_one_batch():
 
 def test_embedding_unit_norm_pose_sensitive_and_round_trip(tmp_path):
     torch.manual_seed(1)
-    model = OccupancyEncoder(OccupancyConfig(backbone=TINY, embed_dim=16)).eval()
     rng = np.random.default_rng(1)
     pts, _, _ = box_batch(rng, np.array([[0.5, 0.0, 0.05]]), np.array([[0.05, 0.02, 0.04]]))
     shifted = pts + torch.tensor([0.1, 0.0, 0.0])
+    c = pts.mean(1, keepdim=True)
+    yawed = (pts - c) @ torch.tensor([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]) + c  # 90 deg about z
+    fixed = OccupancyEncoder(OccupancyConfig(backbone=TINY, embed_dim=16, centre_xy=False)).eval()
+    model = OccupancyEncoder(OccupancyConfig(backbone=TINY, embed_dim=16, centre_xy=True)).eval()
     with torch.no_grad():
-        z = model.encode(torch.cat([pts, shifted]))
-    assert torch.allclose(z.norm(dim=-1), torch.ones(2), atol=1e-5)
-    assert not torch.allclose(z[0], z[1], atol=1e-3)  # fixed task-space origin: pose changes the code
+        z_fixed = fixed.encode(torch.cat([pts, shifted]))
+        z = model.encode(torch.cat([pts, shifted, yawed]))
+    assert torch.allclose(z.norm(dim=-1), torch.ones(3), atol=1e-5)
+    assert not torch.allclose(z_fixed[0], z_fixed[1], atol=1e-3)  # fixed task-space origin: position counts
+    assert torch.allclose(z[0], z[1], atol=1e-4)  # centre_xy: table position does not
+    assert not torch.allclose(z[0], z[2], atol=1e-3)  # ...but orientation (world-aligned axes) does
     loaded = OccupancyEncoder.from_pretrained(model.save(tmp_path / "occ.pt"))
     assert loaded.config == model.config
     with torch.no_grad():
         assert torch.equal(loaded.encode(pts), model.encode(pts))
+        assert torch.equal(loaded(pts, shifted), model(pts, shifted))
 
 
 def test_learned_geometry_encoder_is_deterministic():

@@ -15,6 +15,7 @@ import torch
 
 from mt3.errors import ConfigError, InvalidPointCloud, RegistrationFailed
 from mt3.geometry import pointcloud, registration, se3
+from mt3.perception.encoders import ENCODERS
 from mt3.perception.models.occupancy import OccupancyEncoder
 from mt3.perception.models.pose_regressor import PoseRegressor
 from mt3.perception.pose import PoseEstimate, RegistrationConfig
@@ -22,6 +23,8 @@ from mt3.perception.pose import PoseEstimate, RegistrationConfig
 ASSETS = Path(__file__).resolve().parent.parent / "assets"
 DEFAULT_ENCODER_PATH = ASSETS / "geometry_encoder.pt"
 DEFAULT_POSE_PATH = ASSETS / "pose_regressor.pt"
+#: Embedding-space name of the shipped encoder (other weights get a "-<sha1 of file>" suffix).
+NAME = "learned-occupancy-v1"
 
 
 def resample(points: np.ndarray, n: int, seed: int = 0) -> np.ndarray:
@@ -43,10 +46,11 @@ class LearnedGeometryEncoder:
         if model is None or isinstance(model, (str, Path)):
             path = Path(model) if model is not None else DEFAULT_ENCODER_PATH
             self.model = OccupancyEncoder.from_pretrained(path, device=device)
-            self.name = f"learned_occupancy_{_file_tag(path)}"
+            shipped = path.resolve() == DEFAULT_ENCODER_PATH.resolve()
+            self.name = NAME if shipped else f"{NAME}-{_file_tag(path)}"
         else:
             self.model = model.to(device).eval()
-            self.name = "learned_occupancy_custom"
+            self.name = f"{NAME}-custom"
         self.device = torch.device(device)
         self.dim = int(self.model.config.embed_dim)
         self.seed = seed
@@ -137,3 +141,6 @@ class LearnedPoseEstimator:
                 f"{rmse * 1000:.1f} mm (max {rc.max_inlier_rmse * 1000:.1f} mm); the live object may differ "
                 "from the demo's or be badly segmented; not moving the robot", fitness=fitness, inlier_rmse=rmse)
         return PoseEstimate(T_delta, float(fitness), float(rmse), time.perf_counter() - t0)
+
+
+ENCODERS[NAME] = LearnedGeometryEncoder

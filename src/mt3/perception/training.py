@@ -41,7 +41,7 @@ class Views(Protocol):
 class TrainConfig:
     """Optimisation settings shared by both trainings. ``max_time_s`` stops early (weights kept)."""
 
-    steps: int = 3000
+    steps: int = 2000
     batch_size: int = 32
     lr: float = 1e-3
     weight_decay: float = 1e-5
@@ -50,7 +50,7 @@ class TrainConfig:
     checkpoint_every: int = 250
     max_time_s: float | None = None
     device: str = "auto"
-    n_queries: int = 512
+    n_queries: int = 256
 
     def __post_init__(self) -> None:
         if self.steps < 1 or self.batch_size < 1 or self.lr <= 0 or self.eval_every < 1 or self.checkpoint_every < 1:
@@ -68,7 +68,7 @@ class EncoderTrainConfig:
 @dataclass
 class PoseTrainConfig:
     model: PoseRegressorConfig = field(default_factory=PoseRegressorConfig)
-    train: TrainConfig = field(default_factory=lambda: TrainConfig(lr=5e-4))
+    train: TrainConfig = field(default_factory=lambda: TrainConfig(lr=5e-4, batch_size=16))
 
 
 @dataclass

@@ -182,7 +182,7 @@ def generate(config: PerceptionDataConfig, sources: list[ObjectSource] | None = 
     sources = default_sources(config) if sources is None else sources
     if not sources:
         raise ConfigError("no object sources to render")
-    camera = CameraConfig(width=config.width, height=config.height)
+    camera = config_camera(config)
     cols: dict[str, list] = {k: [] for k in ("points", "queries", "occ", "T", "idx")}
     for i, src in enumerate(sources):
         rng = np.random.default_rng([config.seed, i])
@@ -283,24 +283,40 @@ class _ObjectScene:
             out |= _inside_geom(int(self.model.geom_type[g]), self.model.geom_size[g], local, self.hulls.get(int(g)))
         return out
 
+    def random_pose(self, rng: np.random.Generator, yaw: float | None = None) -> np.ndarray:
+        """T_world_obj (4, 4) on the table at a random task-space xy (and random yaw unless given)."""
+        lo = np.array(TASK_SPACE_XY_LO) + min(self.radius, 0.15)
+        hi = np.maximum(np.array(TASK_SPACE_XY_HI) - min(self.radius, 0.15), lo)
+        yaw = rng.uniform(-np.pi, np.pi) if yaw is None else yaw
+        T = np.eye(4)
+        T[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
+        T[:3, 3] = [*rng.uniform(lo, hi), self.z_lift]
+        return T
+
+    def render(self, T_world_obj: np.ndarray, config: PerceptionDataConfig, rng: np.random.Generator) -> np.ndarray | None:
+        """Noisy segmented partial cloud (N, 3) float32 of the object at T_world_obj, or None when the
+        camera sees fewer than ``config.min_points`` object pixels."""
+        self.set_pose(T_world_obj)
+        mask = np.isin(self.renderer.geom_ids(self.data), self.geoms)
+        depth = self.noise.apply(self.renderer.depth(self.data), rng)
+        mask = _noisy_mask(mask, config, rng) & (depth > 0)
+        if mask.sum() < config.min_points:
+            return None
+        return pointcloud.depth_to_points_world(depth, self.K, self.T_world_cam, mask)
+
+    def render_random(self, config: PerceptionDataConfig, rng: np.random.Generator,
+                      yaw: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(cloud (N, 3), T_world_obj) at a random visible pose (fixed ``yaw`` if given)."""
+        for _ in range(20):
+            T = self.random_pose(rng, yaw)
+            pts = self.render(T, config, rng)
+            if pts is not None:
+                return pts, T
+        raise SimError("could not place the object where the head camera sees it; check the camera")
+
     def sample_view(self, config: PerceptionDataConfig, rng: np.random.Generator):
         """One noisy partial view at a random pose: points (P,3), queries (Q,3), occupancy (Q,), T (4,4)."""
-        lo = np.array(TASK_SPACE_XY_LO) + min(self.radius, 0.15)
-        hi = np.array(TASK_SPACE_XY_HI) - min(self.radius, 0.15)
-        for _ in range(20):
-            yaw = rng.uniform(-np.pi, np.pi)
-            T = np.eye(4)
-            T[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
-            T[:3, 3] = [*rng.uniform(lo, np.maximum(hi, lo)), self.z_lift]
-            self.set_pose(T)
-            mask = np.isin(self.renderer.geom_ids(self.data), self.geoms)
-            depth = self.noise.apply(self.renderer.depth(self.data), rng)
-            mask = _noisy_mask(mask, config, rng) & (depth > 0)
-            if mask.sum() >= config.min_points:
-                break
-        else:
-            raise SimError("could not place the object where the head camera sees it; check the camera")
-        pts = pointcloud.depth_to_points_world(depth, self.K, self.T_world_cam, mask)
+        pts, T = self.render_random(config, rng)
         pts = pts[rng.choice(len(pts), config.n_points, replace=len(pts) < config.n_points)]
         box = self.world_aabb()
         n_box = config.n_queries // 2
@@ -308,6 +324,42 @@ class _ObjectScene:
         near = pts[rng.integers(0, len(pts), config.n_queries - n_box)]
         q = np.concatenate([q_box, near + rng.normal(0, 0.008, near.shape)]).astype(np.float32)
         return pts.astype(np.float32), q, self.inside(q.astype(np.float64)), T
+
+
+@dataclass
+class ViewPair:
+    """Two partial views of one object: ``points_demo`` / ``points_live`` (N_i, 3) float32 world frame
+    (full resolution, not resampled) and the truth ``T_delta`` (4, 4): live ≈ apply(T_delta, demo)."""
+
+    object_id: str
+    split: str
+    points_demo: np.ndarray
+    points_live: np.ndarray
+    T_delta: np.ndarray
+
+
+def generate_pairs(config: PerceptionDataConfig, sources: list[ObjectSource], pairs_per_object: int,
+                   max_yaw: float) -> list[ViewPair]:
+    """Evaluation pairs: live yaw = demo yaw + U(-max_yaw, max_yaw), both xy random; deterministic."""
+    out = []
+    for i, src in enumerate(sources):
+        rng = np.random.default_rng([config.seed, 7919, i])
+        scene = _ObjectScene(src, config_camera(config))
+        try:
+            for _ in range(pairs_per_object):
+                demo, T_demo = scene.render_random(config, rng)
+                yaw = np.arctan2(T_demo[1, 0], T_demo[0, 0]) + rng.uniform(-max_yaw, max_yaw)
+                live, T_live = scene.render_random(config, rng, yaw=yaw)
+                out.append(ViewPair(src.id, object_split(src, config.val_categories), demo.astype(np.float32),
+                                    live.astype(np.float32), T_live @ np.linalg.inv(T_demo)))
+        finally:
+            scene.close()
+    return out
+
+
+def config_camera(config: PerceptionDataConfig) -> CameraConfig:
+    """The head camera (scene default placement) at the configured image size."""
+    return CameraConfig(width=config.width, height=config.height)
 
 
 def _noisy_mask(mask: np.ndarray, config: PerceptionDataConfig, rng: np.random.Generator) -> np.ndarray:

@@ -1,8 +1,11 @@
 """Occupancy geometry encoder: PointNet++ -> unit-norm embedding -> implicit occupancy decoder.
 
-Inputs are world-frame clouds; the model subtracts a FIXED task-space ``origin`` (never the object
-centroid), so the embedding must encode where and how the object is posed, not only its shape. The
-decoder predicts occupancy of the full object at world-frame query points through Fourier features.
+Inputs are world-frame clouds. The model works in a world-ALIGNED frame (axes never rotate with the
+object, so the embedding encodes the object's orientation as well as its shape): by default a FIXED
+task-space ``origin`` is subtracted, so position is encoded too; with ``centre_xy`` (the default, see
+the model card) the frame's x, y follow the cloud centroid (height and orientation still encoded,
+table position not: retrieval then ranks by shape and yaw, which the pose estimator cares about). The decoder
+predicts occupancy of the full object at query points (same frame) through Fourier features.
 """
 from __future__ import annotations
 
@@ -26,15 +29,17 @@ def small_backbone() -> PointNet2Config:
 
 @dataclass
 class OccupancyConfig:
-    """``origin`` (world, m) is subtracted from clouds and queries; ``extent`` (m) is the half size of
-    the task-space box the Fourier features resolve; ``n_freqs`` octaves of sin/cos per axis."""
+    """``origin`` (world, m) is subtracted from clouds and queries; ``centre_xy`` replaces its x, y by
+    the cloud centroid's; ``extent`` (m) is the half size of the box the Fourier features resolve;
+    ``n_freqs`` octaves of sin/cos per axis."""
 
     backbone: PointNet2Config = field(default_factory=small_backbone)
     embed_dim: int = 128
     origin: tuple[float, float, float] = (0.625, 0.0, -0.10)  # task-space centre on the sim table
     extent: float = 0.45
     n_freqs: int = 6
-    decoder_widths: tuple[int, ...] = (256, 256, 128)
+    decoder_widths: tuple[int, ...] = (128, 128)
+    centre_xy: bool = True
 
     def __post_init__(self) -> None:
         if isinstance(self.backbone, dict):
@@ -72,19 +77,28 @@ class OccupancyEncoder(SavableModel):
         self.decoder = nn.Sequential(mlp((in_dim,) + config.decoder_widths),
                                      nn.Linear(config.decoder_widths[-1], 1))
 
+    def frame_origin(self, points: Tensor) -> Tensor:
+        """(B, 1, 3) world position of the model frame's origin for clouds (B, N, 3)."""
+        origin = self.origin.expand(points.shape[0], 1, 3)
+        if self.config.centre_xy:
+            origin = torch.cat([points[..., :2].mean(1, keepdim=True), origin[..., 2:]], dim=-1)
+        return origin
+
     def encode(self, points: Tensor) -> Tensor:
         """points (B, N, 3) world frame -> (B, embed_dim) unit-norm embeddings."""
-        feats = self.backbone(points - self.origin).global_feat
+        feats = self.backbone(points - self.frame_origin(points)).global_feat
         return F.normalize(self.head(feats), dim=-1)
 
-    def decode(self, embedding: Tensor, queries: Tensor) -> Tensor:
-        """embedding (B, D), queries (B, Q, 3) world frame -> occupancy logits (B, Q)."""
-        q = fourier_features((queries - self.origin) / self.config.extent, self.config.n_freqs)
+    def decode(self, embedding: Tensor, queries: Tensor, origin: Tensor | None = None) -> Tensor:
+        """embedding (B, D), queries (B, Q, 3) world frame -> occupancy logits (B, Q); ``origin``
+        (B, 1, 3) is ``frame_origin(points)`` of the encoded clouds (needed with ``centre_xy``)."""
+        origin = self.origin if origin is None else origin
+        q = fourier_features((queries - origin) / self.config.extent, self.config.n_freqs)
         z = embedding.unsqueeze(1).expand(-1, q.shape[1], -1) * math.sqrt(self.config.embed_dim)
         return self.decoder(torch.cat([z, q], dim=-1)).squeeze(-1)
 
     def forward(self, points: Tensor, queries: Tensor) -> Tensor:
-        return self.decode(self.encode(points), queries)
+        return self.decode(self.encode(points), queries, self.frame_origin(points))
 
 
 def occupancy_loss(logits: Tensor, occupied: Tensor) -> Tensor:
