@@ -107,12 +107,18 @@ class DifferentialIK:
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise IKFailed("IK target must be a finite (4, 4) pose")
         q = np.asarray(q_init, np.float64)
-        dp = dr = np.inf
+        dp = dr = best = np.inf
+        stalled = 0
         for _ in range(max_iters):
             q = self.step(q, T, dt)
             dp, dr = _pose_error(self.fk(q), T)
             if dp < pos_tol and dr < rot_tol:
                 return q
+            err = dp + 0.1 * dr
+            stalled = stalled + 1 if err > 0.98 * best else 0
+            best = min(best, err)
+            if stalled >= 15:  # stuck at a joint limit or out of reach
+                break
         raise IKFailed(f"IK did not converge: position error {dp * 1000:.1f} mm, rotation error "
-                       f"{np.rad2deg(dr):.1f} deg after {max_iters} iterations; the pose may be "
+                       f"{np.rad2deg(dr):.1f} deg; the pose may be "
                        f"out of reach")

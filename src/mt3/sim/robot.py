@@ -133,24 +133,29 @@ class SimRobot:
 
         return is_valid
 
-    def solve_ik(self, T_world_ee: np.ndarray, n_seeds: int = 6) -> list[np.ndarray]:
-        """IK solutions from several seeds (current q, the ready posture, home, random), best
-        first (near the current joints and the elbow-up ready posture).
-
-        Raises IKFailed if no seed converges.
+    def solve_ik(self, T_world_ee: np.ndarray, n_seeds: int = 6,
+                 max_solutions: int = 3) -> list[np.ndarray]:
+        """IK solutions from up to n_seeds seeds (current q, the ready posture, home, random),
+        stopping after max_solutions, best first (near the current joints and the elbow-up
+        ready posture). Raises IKFailed if no seed converges.
         """
         q_now = self.world.arm_qpos()
         lo, hi = self.world.arm_limits[:, 0], self.world.arm_limits[:, 1]
         seeds = [q_now, assets.READY_QPOS, self.world.home_qpos]
         seeds += [self.rng.uniform(lo, hi) for _ in range(max(0, n_seeds - 3))]
         sols, last = [], None
-        for seed in seeds:
+        for seed in seeds[:n_seeds]:
             try:
-                sols.append(self.ik.solve(T_world_ee, seed))
+                q = self.ik.solve(T_world_ee, seed)
             except IKFailed as exc:
                 last = exc
+                continue
+            if not any(np.allclose(q, s, atol=1e-3) for s in sols):
+                sols.append(q)
+            if len(sols) >= max_solutions:
+                break
         if not sols:
-            raise IKFailed(f"no IK solution for the goal pose from {len(seeds)} seeds: {last}")
+            raise IKFailed(f"no IK solution for the goal pose from {n_seeds} seeds: {last}")
         sols.sort(key=lambda q: float(np.linalg.norm(q - q_now)
                                       + np.linalg.norm(q - assets.READY_QPOS)))
         return sols

@@ -4,7 +4,8 @@ Frames: every pose is T_world_x (world = robot base, z up). Gripper command 0 op
 """
 from __future__ import annotations
 
-import time
+import atexit
+import weakref
 
 import mujoco
 import numpy as np
@@ -18,6 +19,23 @@ from mt3.sim.scene import (HEAD_CAMERA, TABLE_HEIGHT, TASK_SPACE_HEIGHT, TASK_SP
 
 GRIPPER_CTRL_MAX = 0.8  # finger joint angle (rad) when fully closed
 _STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+_LIVE_WORLDS: "weakref.WeakSet[SimWorld]" = weakref.WeakSet()
+_ATEXIT_REGISTERED = False
+
+
+def _close_renderers() -> None:
+    """Free GL contexts before the EGL display is torn down at interpreter exit (otherwise
+    mujoco.Renderer.__del__ prints EGL_NOT_INITIALIZED tracebacks). Registered after the first
+    renderer exists, so it runs before mujoco.egl's own eglTerminate hook (atexit is LIFO)."""
+    for world in list(_LIVE_WORLDS):
+        world.close()
+
+
+def _register_cleanup() -> None:
+    global _ATEXIT_REGISTERED
+    if not _ATEXIT_REGISTERED:
+        atexit.register(_close_renderers)
+        _ATEXIT_REGISTERED = True
 
 
 def _pose(xpos: np.ndarray, xmat: np.ndarray) -> np.ndarray:
@@ -49,6 +67,9 @@ class SimWorld:
         self._index_objects()
         self._renderer = (CameraRenderer(model, HEAD_CAMERA, self.camera_config.width,
                                          self.camera_config.height) if render else None)
+        if render:
+            _LIVE_WORLDS.add(self)
+            _register_cleanup()
         self.reset()
 
     # ----------------------------------------------------------------- indexing
