@@ -111,14 +111,16 @@ def record_demo(task: Task, rng: np.random.Generator) -> Demo:
     episode = make_episode(task, np.random.default_rng(seed), render=True)
     world = episode.world
     traj = world_keyframes(task, world.object_pose(task.target))
-    go_to_start(episode, traj)
+    # The first frame is taken with the arm still at home, as at test time, so the arm does not
+    # occlude the object it is about to touch; recording then starts at the start pose.
     obs = world.capture()
+    T_world_obj = world.object_pose(task.target)  # ground truth at the first frame
     mask = obs.masks.get(task.target)
     if mask is None or int(mask.sum()) < MIN_MASK_PIXELS:
         raise DemoRejected(f"task {task.id}: target {task.target!r} barely visible "
                            f"({0 if mask is None else int(mask.sum())} px) from the head camera")
+    go_to_start(episode, traj)
     sim_state = world.get_state()
-    T_world_obj = world.object_pose(task.target)  # ground truth at the first frame
     T_world_ee, gripper = execute(episode, traj)
     if not task.success(world):
         raise DemoRejected(f"task {task.id}: scripted rollout failed its success check (scene seed {seed})")
