@@ -24,7 +24,8 @@ def test_default_cuboid_is_30_by_80_by_80_cm():
 def test_trajectories_stay_in_cuboid_and_end_at_demo_pose():
     rng = np.random.default_rng(0)
     goal = se3.make(so3.rot_z(0.7) @ R_DOWN, [0.5, 0.1, 0.3])  # inside the cuboid
-    trajs = alignment_data.alignment_trajectories(goal, 25, rng, CFG.start_lo, CFG.start_hi, 0.01, np.deg2rad(45))
+    trajs = alignment_data.alignment_trajectories(goal, 25, rng, CFG.start_lo, CFG.start_hi, 0.01, np.deg2rad(90),
+                                                  np.deg2rad(15))
     assert len(trajs) == 25
     for traj in trajs:
         p = traj[:, :3, 3]
@@ -38,15 +39,21 @@ def test_trajectories_stay_in_cuboid_and_end_at_demo_pose():
         d = p[-1] - p[0]
         off = np.cross(p - p[0], d / np.linalg.norm(d))
         assert np.abs(off).max() < 1e-9
-        # orientation turns monotonically to the goal's, from within 45 deg
+        # orientation turns monotonically to the goal's, from within 90 deg of yaw + 15 deg of tilt
         rot = se3.rotation_distance(traj, goal)
-        assert rot[0] <= np.deg2rad(45) + 1e-9 and np.all(np.diff(rot) <= 1e-9)
+        assert rot[0] <= np.deg2rad(105) + 1e-9 and np.all(np.diff(rot) <= 1e-9)
         assert all(so3.is_rotation(R) for R in traj[:, :3, :3])
 
 
 def test_starts_cover_the_cuboid():
-    starts = alignment_data.sample_start_poses(np.eye(4), 2000, CFG.start_lo, CFG.start_hi, 0.5,
+    goal = se3.make(R_DOWN, [0.5, 0.0, 0.1])
+    starts = alignment_data.sample_start_poses(goal, 2000, CFG.start_lo, CFG.start_hi, np.pi, np.deg2rad(10),
                                                np.random.default_rng(1))
+    # gripper-down starts at every yaw (tilt <= 10 deg from straight down)
+    down = starts[:, :3, 2] @ np.array([0.0, 0.0, -1.0])
+    assert down.min() >= np.cos(np.deg2rad(10)) - 1e-9
+    yaw = np.arctan2(starts[:, 1, 0], starts[:, 0, 0])
+    assert np.histogram(yaw, bins=8, range=(-np.pi, np.pi))[0].min() > 150
     p = starts[:, :3, 3]
     assert np.all(p >= LO) and np.all(p <= HI)
     np.testing.assert_allclose(p.min(0), LO, atol=0.02)

@@ -177,7 +177,7 @@ def test_bc_interaction_tracks_its_demonstration(store, embedder, tmp_path):
     from mt3.api import default_components
 
     demo = store.get(store.list("press button")[0])
-    cfg = BCConfig(**{**TINY, "phase": "interaction", "steps": 250, "batch_size": 16, "kl_weight": 0.1, "lr": 1e-3,
+    cfg = BCConfig(**{**TINY, "phase": "interaction", "steps": 180, "batch_size": 16, "kl_weight": 0.1, "lr": 2e-3,
                       "perturb_trans_m": 0.002, "perturb_rot_deg": 1.0, "point_noise_m": 0.0, "drop_prob": 0.0})
     from mt3.policies.bc.dataset import DemoSource
 
@@ -208,3 +208,18 @@ def test_bc_interaction_tracks_its_demonstration(store, embedder, tmp_path):
     # the gripper closed near where the demo closed it
     first_closed = demo.T_world_ee[int(np.argmax(demo.gripper >= 0.5))]
     assert closed_at is not None and se3.translation_distance(closed_at, first_closed) < 0.02
+
+
+@pytest.mark.parametrize("method", ["mtact", "bc-bc", "bc-ret"])
+def test_episode_starting_outside_the_training_box_enters_it_first(method, trained, store, embedder):
+    demo = store.get(store.list("pick up mug")[0])
+    home = se3.make(demo.T_world_ee[0, :3, :3], [-0.1, -0.55, 0.315])  # the sim's home: beside the table
+    robot = KinematicRobot(demo, home)
+    policy = make_policy(method, store, checkpoint=trained[method], embedder=embedder)
+    policy.reset(robot.capture(), "pick up the mug")
+    first = policy.act(robot.capture())
+    assert first.mode == "plan"
+    np.testing.assert_allclose(first.T_world_ee[:3, 3], [0.45, -0.15, 0.315])
+    np.testing.assert_allclose(first.T_world_ee[:3, :3], home[:3, :3])
+    robot.plan_to(first.T_world_ee)
+    assert policy.act(robot.capture()).mode == "servo"

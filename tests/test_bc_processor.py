@@ -103,7 +103,7 @@ def test_labels_match_hand_computed_example():
 def test_mtact_boundary_joins_alignment_and_interaction():
     T_int = np.stack([se3.make(np.eye(3), [0.0, 0.0, 0.1 - 0.01 * i]) for i in range(4)])  # 4 waypoints down
     ds = _dataset(T_int, np.zeros(4), phase="full", trajectories_per_demo=1, start_lo=(-0.1, -0.1, 0.2),
-                  start_hi=(0.1, 0.1, 0.3), start_max_rot_deg=0.0)
+                  start_hi=(0.1, 0.1, 0.3), start_yaw_range_deg=0.0, start_tilt_deg=0.0)
     # the first trajectory in the pose table: alignment waypoints (goal excluded) then the interaction
     n_align = int(np.argmax(np.all(np.isclose(ds.poses, T_int[0], atol=1e-12), axis=(1, 2))))
     assert n_align >= 10  # starts >= 10 cm above the goal, 1 cm apart

@@ -33,14 +33,18 @@ def sample_start_poses(
     n: int,
     lo: tuple[float, float, float],
     hi: tuple[float, float, float],
-    max_rot_rad: float,
+    yaw_range_rad: float,
+    tilt_rad: float,
     rng: np.random.Generator,
 ) -> np.ndarray:
     """n start poses (n, 4, 4): positions uniform in the world-frame cuboid [lo, hi]; orientations are
-    the goal's rotated (in the world frame) about a random axis by an angle uniform in [0, max_rot_rad]."""
+    the goal's turned about the world z axis by a yaw uniform in [-yaw_range, yaw_range], then tilted
+    about a random axis by an angle uniform in [0, tilt_rad] (so a robot starting gripper-down at any
+    yaw is covered)."""
     positions = rng.uniform(np.asarray(lo), np.asarray(hi), size=(n, 3))
-    omega = random_unit_vectors(n, rng) * rng.uniform(0.0, max_rot_rad, size=(n, 1))
-    R = np.einsum("nij,jk->nik", so3.exp(omega), T_world_goal[:3, :3])
+    yaw = so3.rot_z(rng.uniform(-yaw_range_rad, yaw_range_rad, size=n))
+    tilt = so3.exp(random_unit_vectors(n, rng) * rng.uniform(0.0, tilt_rad, size=(n, 1)))
+    R = np.einsum("nij,njk,kl->nil", tilt, yaw, T_world_goal[:3, :3])
     return se3.make(R, positions)
 
 
@@ -51,10 +55,11 @@ def alignment_trajectories(
     lo: tuple[float, float, float] = (0.40, -0.40, 0.05),
     hi: tuple[float, float, float] = (0.70, 0.40, 0.85),
     spacing_m: float = 0.01,
-    max_rot_rad: float = np.deg2rad(45.0),
+    yaw_range_rad: float = np.pi,
+    tilt_rad: float = np.deg2rad(15.0),
 ) -> list[np.ndarray]:
     """n linear trajectories, each (M_j, 4, 4), from random starts in the cuboid to the goal (4, 4)."""
-    starts = sample_start_poses(T_world_goal, n, lo, hi, max_rot_rad, rng)
+    starts = sample_start_poses(T_world_goal, n, lo, hi, yaw_range_rad, tilt_rad, rng)
     return [linear_trajectory(T_start, T_world_goal, spacing_m) for T_start in starts]
 
 

@@ -58,7 +58,8 @@ class BCConfig:
     start_lo: tuple[float, float, float] = (0.40, -0.40, 0.05)  # 30 x 80 x 80 cm cuboid (world, m)
     # over the sim task space (x 0.40-0.85, y +-0.40, table top z = -0.10)
     start_hi: tuple[float, float, float] = (0.70, 0.40, 0.85)
-    start_max_rot_deg: float = 45.0  # start orientation: the target's, rotated by up to this angle
+    start_yaw_range_deg: float = 180.0  # start orientation: the target's turned about world z by +-this
+    start_tilt_deg: float = 15.0  # ... and tilted about a random axis by up to this
     near_target_trans_m: tuple[float, float] = (0.001, 0.01)  # paper: 1 mm - 1 cm
     near_target_rot_deg: tuple[float, float] = (0.5, 5.0)  # paper: 0.5 - 5 deg
     # --- augmentation ---
@@ -121,7 +122,7 @@ class BCConfig:
                 raise ConfigError(f"BCConfig.{name} must be (lo, hi) with 0 <= lo <= hi")
             setattr(self, name, (lo, hi))
         for name in ("point_noise_m", "history_noise_m", "history_noise_rad", "perturb_trans_m",
-                     "perturb_rot_deg", "kl_weight", "weight_decay", "start_max_rot_deg"):
+                     "perturb_rot_deg", "kl_weight", "weight_decay", "start_yaw_range_deg", "start_tilt_deg"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"BCConfig.{name} must be >= 0")
 

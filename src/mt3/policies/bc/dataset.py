@@ -131,7 +131,7 @@ class BCDataset:
             return
         trajs = alignment_data.alignment_trajectories(
             T_int[0], cfg.trajectories_per_demo, rng, cfg.start_lo, cfg.start_hi, cfg.spacing_m,
-            np.deg2rad(cfg.start_max_rot_deg))
+            np.deg2rad(cfg.start_yaw_range_deg), np.deg2rad(cfg.start_tilt_deg))
         tr_lo, tr_hi = cfg.near_target_trans_m
         rot = tuple(np.deg2rad(cfg.near_target_rot_deg))
         for T_align in trajs:

@@ -67,10 +67,14 @@ class BCPhase:
 
     skills: {micro skill: target object noun} from training (to segment when no earlier phase has set
     `plan.object_name`); descriptions: {skill: [task descriptions]} for the skill matcher.
+    entry_region: (lo (3,), hi (3,)) world box the training trajectories started in (alignment and
+    MT-ACT+ policies): an episode starting outside it first moves, by motion planning and keeping its
+    orientation, to the nearest point of the box, so the policy starts inside its training distribution.
     """
 
     def __init__(self, model: BCModel, *, role: str, skills: dict[str, str], segmenter: Any, embedder: Any,
-                 descriptions: dict[str, list[str]] | None = None, rollout: RolloutConfig | None = None):
+                 descriptions: dict[str, list[str]] | None = None, rollout: RolloutConfig | None = None,
+                 entry_region: tuple[Any, Any] | None = None):
         self.model = model.eval()
         self.role = role
         self.skills = dict(skills)
@@ -78,6 +82,8 @@ class BCPhase:
         self.segmenter = segmenter
         self.embedder = embedder
         self.rollout = rollout or RolloutConfig()
+        self.entry_region = None if entry_region is None else (np.asarray(entry_region[0], dtype=np.float64),
+                                                               np.asarray(entry_region[1], dtype=np.float64))
         self._matcher = None
         self._reset_state()
 
@@ -91,6 +97,7 @@ class BCPhase:
         self._settle = 0
         self._steps_on_target = 0
         self._finished = False
+        self._entered = self.entry_region is None
         self._rng = np.random.default_rng(self.rollout.seed)
         self.n_queries = 0
 
@@ -153,6 +160,12 @@ class BCPhase:
             return None
         T = np.asarray(observation.T_world_ee, dtype=np.float64)
         r = self.rollout
+        if not self._entered:
+            self._entered = True
+            lo, hi = self.entry_region
+            inside = np.clip(T[:3, 3], lo, hi)
+            if not np.allclose(inside, T[:3, 3]):
+                return Action(se3.make(T[:3, :3], inside), self._gripper, "plan")
         if r.cloud_update == "every_step":
             try:
                 self._points_world = self._observe(observation)
@@ -243,7 +256,9 @@ def _phases(method: str, checkpoint: Any, segmenter: Any, embedder: Any, rollout
     r = _rollout(rollout)
     emb = _embedder(embedder)
     phases = {role: BCPhase(m, role=role, skills=info["skills"], descriptions=info.get("descriptions"),
-                            segmenter=segmenter, embedder=emb, rollout=r) for role, m in models.items()}
+                            segmenter=segmenter, embedder=emb, rollout=r,
+                            entry_region=(m.config.start_lo, m.config.start_hi) if m.config.phase != "interaction" else None)
+              for role, m in models.items()}
     return phases, r
 
 
