@@ -134,3 +134,18 @@ def test_noisy_world_captures_are_seeded():
     d = [build_world(objects, seed=s, depth_noise=True).capture().depth for s in (5, 5, 6)]
     np.testing.assert_array_equal(d[0], d[1])
     assert not np.array_equal(d[0], d[2])
+
+
+def test_whole_task_space_is_visible_with_the_arm_at_home():
+    corners = [(0.40, -0.40), (0.40, 0.40), (0.85, -0.40), (0.85, 0.40), (0.625, 0.0)]
+    half = np.array([0.02, 0.02, 0.02])
+    objects = [SceneObject(f"distractor_{k}", box_builder(half), pose(x, y), free=False)
+               for k, (x, y) in enumerate(corners)]
+    world = build_world(objects, seed=0)
+    obs = world.capture()
+    for k in range(len(corners)):
+        mask = obs.masks[f"distractor_{k}"]
+        assert mask.sum() > 200, f"corner {corners[k]} hidden"
+        v, u = np.nonzero(mask)
+        assert u.min() > 0 and u.max() < 639 and v.min() > 0 and v.max() < 479
+    world.close()

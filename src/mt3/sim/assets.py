@@ -18,9 +18,9 @@ from mt3.errors import SimError
 ROBOT_PREFIX = "robot/"
 GRIPPER_PREFIX = "gripper/"
 ARM_JOINTS = tuple(f"right_j{i}" for i in range(7))
-#: Home: arm swung to the robot's right, out of the head camera's view of the task space
-#: (TCP at about (-0.10, -0.55, 0.30), pointing down).
-HOME_QPOS = np.array([-2.0206, -1.3757, -0.0287, 1.6843, 0.0066, 1.2627, 1.2653])
+#: Home: arm swung back to the robot's right, out of the head camera's view of the whole task
+#: space (TCP at about (-0.25, -0.45, 0.30), pointing down).
+HOME_QPOS = np.array([-2.3262, -1.4506, -0.0877, 1.8138, 0.0118, 1.2086, 0.8986])
 #: Working posture (robosuite's Sawyer neutral: elbow up, gripper down over the table); IK is
 #: regularised toward it and goal IK solutions near it are preferred.
 READY_QPOS = np.array([0.0, -1.18, 0.0, 2.18, 0.0, 0.57, 3.3161])
