@@ -127,3 +127,27 @@ def test_servo_rejects_bad_targets(setup):
         robot.servo(np.full((4, 4), np.nan))
     with pytest.raises(ValueError):
         robot.gripper("half")
+
+
+def test_plan_to_carries_a_held_object_and_checks_it_for_collisions():
+    bar_half = [0.02, 0.02, 0.10]
+    world = build_world([SceneObject("bar", box(bar_half, mass=0.05), at(0.60, 0.10))],
+                        render=False)
+    robot = SimRobot(world)
+    x, y, z = 0.60, 0.10, TABLE_HEIGHT + 0.17  # pinch 3 cm below the bar's top
+    robot.plan_to(top_down(x, y, z + 0.10))
+    for k in range(30):
+        robot.servo(top_down(x, y, z + 0.10 * (1 - (k + 1) / 30)))
+    robot.gripper("close")
+    for k in range(30):
+        robot.servo(top_down(x, y, z + 0.05 * (k + 1) / 30))
+    assert world.grasped("bar")
+    # The gripper alone would clear the table here, the hanging bar would not.
+    q0 = world.arm_qpos()
+    with pytest.raises(PlanningFailed, match="collision"):
+        robot.plan_to(top_down(x, y - 0.2, TABLE_HEIGHT + 0.12))
+    np.testing.assert_array_equal(world.arm_qpos(), q0)
+    report = robot.plan_to(top_down(x, y - 0.2, z + 0.05))
+    assert np.linalg.norm(report.T_world_ee_reached[:3, 3] - [x, y - 0.2, z + 0.05]) < 0.01
+    assert world.grasped("bar")
+    assert world.object_pose("bar")[1, 3] == pytest.approx(y - 0.2, abs=0.02)

@@ -58,8 +58,11 @@ class SimRobot:
         self._plan_model = _planning_model(world)
         self._scratch = mujoco.MjData(self._plan_model)
         bodies = world.model.geom_bodyid
-        self._robot_geom = world.robot_bodies[bodies]
-        self._gripper_geom = world.gripper_bodies[bodies]
+        self._robot_geom0 = world.robot_bodies[bodies]
+        self._gripper_geom0 = world.gripper_bodies[bodies]
+        self._robot_geom, self._gripper_geom = self._robot_geom0, self._gripper_geom0
+        self._bits = (self._plan_model.geom_contype.copy(), self._plan_model.geom_conaffinity.copy())
+        self._held: list[tuple[int, np.ndarray]] = []
         self._n_plans = 0
 
     # ------------------------------------------------------------------ Robot protocol
@@ -112,20 +115,51 @@ class SimRobot:
         return set(map(tuple, pairs.tolist()))
 
     def _collisions_at(self, q: np.ndarray) -> set[tuple[int, int]]:
-        d = self._scratch
+        m, d = self._plan_model, self._scratch
         d.qpos[self.world.arm_qpos_adr] = q
-        mujoco.mj_kinematics(self._plan_model, d)
-        mujoco.mj_collision(self._plan_model, d)
+        mujoco.mj_kinematics(m, d)
+        if self._held:
+            tcp = self.world.tcp_site
+            T_world_ee = np.eye(4)
+            T_world_ee[:3, :3] = d.site_xmat[tcp].reshape(3, 3)
+            T_world_ee[:3, 3] = d.site_xpos[tcp]
+            for adr, T_ee_obj in self._held:
+                T = T_world_ee @ T_ee_obj
+                quat = np.empty(4)
+                mujoco.mju_mat2Quat(quat, T[:3, :3].reshape(-1))
+                d.qpos[adr:adr + 3], d.qpos[adr + 3:adr + 7] = T[:3, 3], quat
+            mujoco.mj_kinematics(m, d)
+        mujoco.mj_collision(m, d)
         return self._contact_pairs(d)
 
+    def _attach_held_objects(self) -> None:
+        """Objects pinched by both fingers move with the gripper while planning: they get the
+        gripper's collision role (checked against the arm and the scene, not the fingers)."""
+        w, m = self.world, self._plan_model
+        m.geom_contype[:], m.geom_conaffinity[:] = self._bits
+        self._robot_geom, self._gripper_geom = self._robot_geom0, self._gripper_geom0
+        self._held = []
+        T_ee_world = np.linalg.inv(w.T_world_ee)
+        for name, obj in w.objects.items():
+            if not obj.free or not w.grasped(name):
+                continue
+            body = w.model.body(name).id
+            adr = w.model.jnt_qposadr[w.model.body_jntadr[body]]
+            self._held.append((adr, T_ee_world @ w.object_pose(name)))
+            geoms = w.subtree_bodies(name)[w.model.geom_bodyid] & (self._bits[0] != 0)
+            m.geom_contype[geoms], m.geom_conaffinity[geoms] = 2, 4
+            self._robot_geom = self._robot_geom | geoms
+            self._gripper_geom = self._gripper_geom | geoms
+
     def validity_checker(self) -> "callable":
-        """is_valid(q (7,)) for the current world state; contacts already present are allowed
-        (an object held in the gripper, the resting home posture)."""
+        """is_valid(q (7,)) for the current world state. Held objects move with the gripper;
+        contacts already present at the start are allowed (e.g. the resting posture)."""
         d = self._scratch
         self._plan_model.body_pos[:] = self.world.model.body_pos  # welded objects may have moved
         self._plan_model.body_quat[:] = self.world.model.body_quat
         d.qpos[:] = self.world.data.qpos
         d.qvel[:] = 0.0
+        self._attach_held_objects()
         allowed = self._collisions_at(self.world.arm_qpos())
 
         def is_valid(q: np.ndarray) -> bool:

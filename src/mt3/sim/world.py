@@ -258,12 +258,13 @@ class SimWorld:
         b = self.model.geom_bodyid[geoms] if n else np.zeros((0, 2), int)
         return b[:, 0], b[:, 1]
 
-    def _bodies_of(self, name: str) -> np.ndarray:
+    def subtree_bodies(self, name: str) -> np.ndarray:
+        """(nbody,) bool mask of the bodies in the subtree of body `name` (itself included)."""
         return self._subtree(self._body_id(name))
 
     def contacts_between(self, body_a: str, body_b: str) -> bool:
         """True if any geom in body_a's subtree touches any geom in body_b's subtree."""
-        a, b = self._bodies_of(body_a), self._bodies_of(body_b)
+        a, b = self.subtree_bodies(body_a), self.subtree_bodies(body_b)
         b1, b2 = self._contact_bodies()
         return bool(np.any((a[b1] & b[b2]) | (a[b2] & b[b1])))
 
@@ -273,11 +274,11 @@ class SimWorld:
 
     def gripper_contacts(self, name: str) -> bool:
         """True if any part of the gripper touches object `name`."""
-        return self._touches(self.gripper_bodies, self._bodies_of(name))
+        return self._touches(self.gripper_bodies, self.subtree_bodies(name))
 
     def grasped(self, name: str) -> bool:
         """True if both fingers touch object `name` (a pinch grasp)."""
-        target = self._bodies_of(name)
+        target = self.subtree_bodies(name)
         return self._touches(self.left_finger_bodies, target) and \
             self._touches(self.right_finger_bodies, target)
 
