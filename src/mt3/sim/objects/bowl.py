@@ -39,8 +39,14 @@ def sample(rng: np.random.Generator) -> BowlParams:
 
 
 def build(body: mujoco.MjsBody, prefix: str, p: BowlParams) -> None:
-    add_geom(body, f"{prefix}floor", CYLINDER, (p.inner_radius + p.wall_thickness, p.floor_height / 2),
-             (0, 0, p.floor_height / 2), p.rgba, mass=p.mass * 0.4)
+    # Visual round floor; collisions use an octagon of two crossed boxes (cylinder contacts jitter).
+    add_geom(body, f"{prefix}floor_visual", CYLINDER, (p.inner_radius + p.wall_thickness, p.floor_height / 2),
+             (0, 0, p.floor_height / 2), p.rgba, mass=0.0, contype=0, conaffinity=0)
+    half = (p.inner_radius + p.wall_thickness) * np.cos(np.pi / 8)
+    side = half * np.tan(np.pi / 8)
+    for k in range(4):
+        add_geom(body, f"{prefix}floor{k}", BOX, (half, side, p.floor_height / 2), (0, 0, p.floor_height / 2),
+                 p.rgba, quat=quat_z(k * np.pi / 4), mass=p.mass * 0.1, group=3)
     n = p.n_segments
     seg_half = (p.inner_radius + p.wall_thickness) * np.tan(np.pi / n) + 0.002
     per = p.mass * 0.6 / n

@@ -55,7 +55,7 @@ def sample(rng: np.random.Generator) -> DrawerParams:
         height=float(rng.uniform(0.11, 0.16)),
         travel=float(rng.uniform(0.11, 0.15)),
         handle_width=float(rng.uniform(0.07, 0.13)),
-        handle_standoff=float(rng.uniform(0.055, 0.065)),
+        handle_standoff=float(rng.uniform(0.068, 0.078)),
         handle_drop=float(rng.uniform(0.035, 0.045)),
         body_rgba=sample_rgba(rng), front_rgba=sample_rgba(rng),
     )
