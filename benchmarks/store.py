@@ -11,6 +11,7 @@ image size does not change it) with random 128-d embeddings over 20 skills.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import tempfile
@@ -38,11 +39,12 @@ def bench_bytes_and_add(root: Path, rgb_format: str, n_demos: int, rng: np.rando
     demos = [synthetic_demo(rng, height=480, width=640, n=150, skill=SKILLS[i % N_SKILLS]) for i in range(n_demos)]
     store = DemoStore(root / f"bytes-{rgb_format}", rgb_format=rgb_format)
     store.add(demos[0], embedding=rng.normal(size=DIM))  # warm-up (first commit opens files)
-    times = []
+    times, cpu = [], []
     for demo in demos[1:]:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         store.add(demo, embedding=rng.normal(size=DIM), encoder="bench")
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
     report = store.compact()
     d = demos[1]
     parts = {"rgb": len(codec.encode_rgb(d.rgb, rgb_format, store.jpeg_quality)), "depth": len(codec.encode_depth(d.depth)),
@@ -50,7 +52,8 @@ def bench_bytes_and_add(root: Path, rgb_format: str, n_demos: int, rng: np.rando
              "poses": d.n * 12 * 8}
     return {"before": report["bytes_before"] / n_demos, "after": report["bytes_after"] / n_demos,
             "files_before": report["files_before"], "files_after": report["files_after"],
-            "add_median": statistics.median(times), "add_p90": float(np.quantile(times, 0.9)), **parts}
+            "add_median": statistics.median(times), "add_p90": float(np.quantile(times, 0.9)),
+            "add_cpu": statistics.median(cpu), **parts}
 
 
 def bench_search(root: Path, sizes: tuple[int, ...], rng: np.random.Generator, n_queries: int = 200) -> list[dict]:
@@ -69,11 +72,12 @@ def bench_search(root: Path, sizes: tuple[int, ...], rng: np.random.Generator, n
         store.search(rng.normal(size=DIM), skill=SKILLS[0], k=5)  # cold: loads the mirror
         cold = time.perf_counter() - t0
         queries = rng.normal(size=(n_queries, DIM))
-        times, times_all = [], []
+        times, times_all, cpu = [], [], []
         for q in queries:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             hits = store.search(q, skill=SKILLS[int(rng.integers(N_SKILLS))], k=5)
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
         for q in queries[:50]:
             t0 = time.perf_counter()
             store.search(q, k=5)
@@ -84,6 +88,7 @@ def bench_search(root: Path, sizes: tuple[int, ...], rng: np.random.Generator, n
         for _ in range(version_checks):
             store.version
         results.append({"size": size, "median": statistics.median(times), "p90": float(np.quantile(times, 0.9)),
+                        "cpu": statistics.median(cpu),
                         "unfiltered": statistics.median(times_all), "cold": cold, "fill": fill_s,
                         "version": (time.perf_counter() - t0) / version_checks})
         print(f"  search at {size:,} demos done (fill {fill_s:.1f} s)", file=sys.stderr, flush=True)
@@ -98,8 +103,8 @@ def main() -> None:
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
     sizes = SIZES[:3] if args.quick else SIZES
-    console = Console()
-    t_start = time.perf_counter()
+    console = Console(width=120)
+    t_start, load_start = time.perf_counter(), os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="mt3-store-bench-") as tmp:
         root = Path(tmp)
         per_format = {fmt: bench_bytes_and_add(root, fmt, args.demos, rng) for fmt in ("jpeg", "png")}
@@ -117,16 +122,18 @@ def main() -> None:
         table.add_row(f"  parts: rgb / depth / mask / points / poses",
                       " / ".join(f"{r[k] / 1024:.1f}" for k in ("rgb", "depth", "mask", "points", "poses")) + " KB", "")
         table.add_row(f"  files before -> after compact()", f"{r['files_before']} -> {r['files_after']}", "")
-        table.add_row(f"add latency, {label} (median / p90)", f"{ms(r['add_median'])} / {ms(r['add_p90'])}",
+        table.add_row(f"add latency, {label} (wall median / p90 / CPU median)",
+                      f"{ms(r['add_median'])} / {ms(r['add_p90'])} / {ms(r['add_cpu'])}",
                       "<= 20 ms" if fmt == "jpeg" else "")
     for r in search:
         target = "<= 5 ms" if r["size"] == 10_000 else ""
-        table.add_row(f"search k=5 filtered by skill, {r['size']:,} demos (median / p90)",
-                      f"{ms(r['median'])} / {ms(r['p90'])}", target)
+        table.add_row(f"search k=5 filtered by skill, {r['size']:,} demos (wall median / p90 / CPU median)",
+                      f"{ms(r['median'])} / {ms(r['p90'])} / {ms(r['cpu'])}", target)
         table.add_row(f"  unfiltered search / mirror reload / version check",
                       f"{ms(r['unfiltered'])} / {ms(r['cold'])} / {ms(r['version'])}", "")
     console.print(table)
-    console.print(f"total benchmark time {time.perf_counter() - t_start:.0f} s")
+    console.print(f"total benchmark time {time.perf_counter() - t_start:.0f} s; {os.cpu_count()} CPUs, "
+                  f"load average {load_start:.1f} at start, {os.getloadavg()[0]:.1f} at end (wall times inflate under load)")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Subprocess helper for DemoStore tests: `python store_worker.py PATH TAG N [SIZE]`.
+"""Subprocess helper for DemoStore tests: `python store_worker.py PATH TAG N [SIZE [AUTO_COMPACT_EVERY]]`.
 
 Adds N synthetic demos (SIZE x SIZE*4/3 pixels, default 48) to the store at PATH, each with
 metadata {"tag": TAG, "k": k} and an embedding, printing "begin <k>" before and "added <k> <id>"
@@ -18,7 +18,7 @@ from mt3.data.synthetic import synthetic_demo
 def main() -> None:
     path, tag, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
     height = int(sys.argv[4]) if len(sys.argv) > 4 else 48
-    store = DemoStore(path)
+    store = DemoStore(path, auto_compact_every=int(sys.argv[5]) if len(sys.argv) > 5 else 64)
     rng = np.random.default_rng(abs(hash(tag)) % 2**32)
     k = 0
     while n == 0 or k < n:

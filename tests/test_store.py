@@ -36,8 +36,8 @@ def unit(v) -> np.ndarray:
     return v / np.linalg.norm(v)
 
 
-def run_worker(path: Path, tag: str, n: int, size: int = 48) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, str(WORKER), str(path), tag, str(n), str(size)],
+def run_worker(path: Path, tag: str, n: int, size: int = 48, auto_compact_every: int = 64) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, str(WORKER), str(path), tag, str(n), str(size), str(auto_compact_every)],
                             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -223,11 +223,28 @@ def test_compact_shrinks_files_and_keeps_rows(store):
     assert store.get(ids[3]).n == synthetic_demo(3).n
 
 
+def test_auto_compaction_bounds_fragments_and_keeps_every_row(tmp_path):
+    store = DemoStore(tmp_path / "s", auto_compact_every=4)
+    ids = [store.add(synthetic_demo(i, height=24, width=32, n=5), embedding=[1.0, float(i)]) for i in range(21)]
+    for gone in ids[:3]:
+        store.remove(gone)
+    stats = store.stats()
+    assert stats["rows"] == 18 == len(store) and stats["fragments"] <= 4
+    assert sorted(store.list()) == sorted(ids[3:])
+    assert store.search([1.0, 20.0], k=1)[0][0] == ids[20]
+    assert store.get(ids[10]).metadata["center_xy"] == synthetic_demo(10, height=24, width=32, n=5).metadata["center_xy"]
+    unmaintained = DemoStore(tmp_path / "u", auto_compact_every=None)
+    for i in range(21):
+        unmaintained.add(synthetic_demo(i, height=24, width=32, n=5))
+    assert unmaintained.stats()["fragments"] == 21
+
+
 def test_two_processes_adding_at_once_lose_nothing(tmp_path):
     path = tmp_path / "s"
     DemoStore(path)
     n = 30
-    procs = [run_worker(path, tag, n) for tag in ("A", "B")]
+    # both also auto-compact every 7 commits, so compactions race the other process's appends
+    procs = [run_worker(path, tag, n, auto_compact_every=7) for tag in ("A", "B")]
     outputs = [p.communicate(timeout=120) for p in procs]
     for p, (out, err) in zip(procs, outputs):
         assert p.returncode == 0, err

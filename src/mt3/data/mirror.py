@@ -17,42 +17,54 @@ class EmbeddingMirror:
 
     def __init__(self) -> None:
         self.version = -1
-        self._ids: list[str] = []
-        self._skill_of: list[str] = []
+        self._ids = np.zeros(0, dtype=object)
+        self._skill_codes = np.zeros(0, dtype=np.int64)
+        self._skill_names: list[str] = []
         self._groups: dict[tuple[str | None, int], tuple[np.ndarray, np.ndarray]] = {}
 
     def load(self, version: int, table: pa.Table) -> None:
         """Replace the contents with `table` (columns id, skill, encoder, embedding)."""
-        ids = table.column("id").to_pylist()
-        skills = table.column("skill").to_pylist()
-        emb_col = table.column("embedding").combine_chunks()
-        lengths = pc.fill_null(pc.list_value_length(emb_col), 0).to_numpy(zero_copy_only=False).astype(np.int64)
-        flat = emb_col.flatten().to_numpy(zero_copy_only=False).astype(np.float32, copy=False)
-        offsets = np.concatenate([[0], np.cumsum(lengths)])
-        ids_arr = np.asarray(ids, dtype=object)
-        skills_arr = np.asarray(skills, dtype=object)
+        ids = table.column("id").combine_chunks().to_numpy(zero_copy_only=False)
+        skill_dict = pc.dictionary_encode(table.column("skill").combine_chunks())
+        skill_names = skill_dict.dictionary.to_pylist()
+        skill_codes = skill_dict.indices.to_numpy(zero_copy_only=False)
+        chunks = table.column("embedding").chunks  # combine_chunks() on a list column is slow; go per chunk
+        lengths = np.concatenate([np.zeros(0, np.int64)] + [
+            pc.fill_null(pc.list_value_length(c), 0).to_numpy(zero_copy_only=False).astype(np.int64) for c in chunks])
+        flat = np.concatenate([np.zeros(0, np.float32)] + [
+            c.flatten().to_numpy(zero_copy_only=False).astype(np.float32, copy=False) for c in chunks])
         groups: dict[tuple[str | None, int], tuple[np.ndarray, np.ndarray]] = {}
-        for dim in np.unique(lengths[lengths > 0]):
+        dims = np.unique(lengths[lengths > 0])
+        for dim in dims:
             rows = np.flatnonzero(lengths == dim)
-            starts = offsets[rows]
-            mat = flat[starts[:, None] + np.arange(dim)[None, :]]
+            if len(dims) == 1 and rows.shape[0] == lengths.shape[0]:
+                mat = flat.reshape(-1, dim).copy()  # the usual case: every row has one embedding of one dim
+            else:
+                starts = (np.cumsum(lengths) - lengths)[rows]
+                mat = flat[starts[:, None] + np.arange(dim)[None, :]]
             mat /= np.linalg.norm(mat, axis=1, keepdims=True).clip(min=1e-12)
-            groups[(None, int(dim))] = (ids_arr[rows], mat)
-            row_skills = skills_arr[rows]
-            for skill in set(row_skills.tolist()):
-                sel = row_skills == skill
-                groups[(skill, int(dim))] = (ids_arr[rows][sel], np.ascontiguousarray(mat[sel]))
-        self._ids, self._skill_of = ids, skills
+            groups[(None, int(dim))] = (ids[rows], mat)
+            codes = skill_codes[rows]
+            order = np.argsort(codes, kind="stable")
+            bounds = np.searchsorted(codes[order], np.arange(len(skill_names) + 1))
+            for code, name in enumerate(skill_names):
+                sel = order[bounds[code]:bounds[code + 1]]
+                if sel.shape[0]:
+                    groups[(name, int(dim))] = (ids[rows][sel], np.ascontiguousarray(mat[sel]))
+        self._ids = ids
+        self._skill_codes, self._skill_names = skill_codes, skill_names
         self._groups = groups
         self.version = version
 
     def ids(self, skill: str | None = None) -> list[str]:
         if skill is None:
-            return list(self._ids)
-        return [i for i, s in zip(self._ids, self._skill_of) if s == skill]
+            return self._ids.tolist()
+        if skill not in self._skill_names:
+            return []
+        return self._ids[self._skill_codes == self._skill_names.index(skill)].tolist()
 
     def skills(self) -> list[str]:
-        return sorted(set(self._skill_of))
+        return sorted(self._skill_names)
 
     def search(self, query: np.ndarray, skill: str | None, k: int) -> list[tuple[str, float]]:
         """Top-k (id, cosine) among rows of `skill` (all if None) whose embedding has the query's dim."""

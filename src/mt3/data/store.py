@@ -33,6 +33,8 @@ MANIFEST = "mt3_store.json"
 FORMAT = "mt3-demo-store"
 TABLE = "demos"
 _DB_DIR = "db"
+FRAGMENT_ROWS = 256  # compacted fragments stop growing here (~25-40 MB of demos), bounding rewrite cost
+AUTO_CLEANUP_AGE = timedelta(seconds=30)  # versions younger than this survive auto-compaction (live readers)
 _T = TypeVar("_T")
 
 
@@ -44,13 +46,17 @@ class DemoStore:
     """
 
     def __init__(self, path: str | os.PathLike, create: bool = True, *, rgb_format: str = "jpeg",
-                 jpeg_quality: int = 90, voxel_size: float = 0.005):
+                 jpeg_quality: int = 90, voxel_size: float = 0.005, auto_compact_every: int | None = 64):
         if rgb_format not in ("jpeg", "png"):
             raise StoreError(f"rgb_format must be 'jpeg' or 'png', got {rgb_format!r}")
         if not 1 <= int(jpeg_quality) <= 100 or not voxel_size > 0:
             raise StoreError(f"need 1 <= jpeg_quality <= 100 and voxel_size > 0, got {jpeg_quality}, {voxel_size}")
+        if auto_compact_every is not None and int(auto_compact_every) < 1:
+            raise StoreError(f"auto_compact_every must be >= 1 or None, got {auto_compact_every}")
         self.path = Path(path)
         self.rgb_format, self.jpeg_quality, self.voxel_size = rgb_format, int(jpeg_quality), float(voxel_size)
+        self.auto_compact_every = None if auto_compact_every is None else int(auto_compact_every)
+        self._commits_since_compact = 0
         if self.path.exists() and not self.path.is_dir():
             raise StoreError(f"{self.path} is a file, not a DemoStore directory")
         if not (self.path / MANIFEST).exists():
@@ -167,6 +173,7 @@ class DemoStore:
         table = schema.rows_to_table(rows)
         ids = [row["id"] for row in rows]
         self._write(lambda: self._table.add(table), done=lambda: self._count(f"id = '{ids[0]}'") > 0)
+        self._after_commit()
         return ids
 
     def remove(self, demo_id: str) -> None:
@@ -175,6 +182,7 @@ class DemoStore:
         if self._count(where) == 0:
             raise DemoNotFound(f"no demo {demo_id!r} in {self.path}")
         self._write(lambda: self._table.delete(where))
+        self._after_commit()
 
     def reembed(self, encoder: Any, batch_size: int = 256) -> int:
         """Recompute every row's embedding with `encoder` from its stored cloud, in one commit; returns the count."""
@@ -199,11 +207,30 @@ class DemoStore:
         With the default (drop every old version) run it only while no other process uses the store.
         """
         before = disk_usage(self.path)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)
-            self._write(lambda: self._table.optimize(cleanup_older_than=older_than))
+        self._optimize(older_than)
         after = disk_usage(self.path)
         return {"bytes_before": before[0], "files_before": before[1], "bytes_after": after[0], "files_after": after[1]}
+
+    def _optimize(self, older_than: timedelta) -> None:
+        options = {"target_rows_per_fragment": FRAGMENT_ROWS}
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            self._write(lambda: self._table.optimize(cleanup_older_than=older_than, compaction_options=options))
+        self._commits_since_compact = 0
+
+    def _after_commit(self) -> None:
+        """Every `auto_compact_every` commits, compact and drop versions older than AUTO_CLEANUP_AGE.
+
+        Each LanceDB commit writes a manifest listing every fragment, so without this a store grown by
+        single adds uses O(n^2) bytes (measured: 1,500 adds of tiny demos -> 151 MB, 0.4 MB compacted).
+        """
+        self._commits_since_compact += 1
+        if self.auto_compact_every is None or self._commits_since_compact < self.auto_compact_every:
+            return
+        try:
+            self._optimize(AUTO_CLEANUP_AGE)
+        except StoreError as exc:  # the data is committed; only housekeeping failed
+            warnings.warn(f"DemoStore auto-compaction failed, will retry after more commits: {exc}", stacklevel=3)
 
     def _write(self, op: Callable[[], _T], done: Callable[[], bool] | None = None, tries: int = 8) -> _T:
         """Run a LanceDB write, retrying commit conflicts with backoff (skipping the retry if `done()`)."""
@@ -275,6 +302,14 @@ class DemoStore:
 
     def __repr__(self) -> str:
         return f"DemoStore({str(self.path)!r}, {len(self)} demos)"
+
+    def stats(self) -> dict[str, Any]:
+        """rows, fragments (LanceDB files of the current version), version, and bytes/files on disk."""
+        lance = self._read(self._table.stats)
+        size, files = disk_usage(self.path)
+        return {"rows": int(lance["num_rows"]), "fragments": int(lance["fragment_stats"]["num_fragments"]),
+                "version": self.version, "bytes_on_disk": size, "files_on_disk": files,
+                "schema_version": self.manifest["schema_version"]}
 
     @property
     def version(self) -> int:
