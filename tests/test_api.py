@@ -1,6 +1,7 @@
 """The public API: `MT3(store).add_demo / plan / policy / skills`, driven on a non-simulated Robot."""
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -83,6 +84,9 @@ def test_plan_moves_alignment_with_object(mt3: MT3) -> None:
     assert se3.translation_distance(plan.T_delta, T_true) < 0.005
     assert np.rad2deg(se3.rotation_distance(plan.T_delta, T_true)) < 2.0
     assert se3.translation_distance(plan.T_world_ee_align, T_true @ demo.T_world_ee[0]) < 0.008
+    summary = json.loads(json.dumps(plan.to_json()))  # the explanation is JSON-serialisable
+    assert summary["demo_id"] == plan.demo_id and len(summary["T_world_ee_align"]) == 4
+    assert set(summary["timings"]) >= {"language", "segment", "embed", "retrieve", "pose", "decision"}
 
 
 def test_policy_runs_on_any_robot(mt3: MT3) -> None:

@@ -11,7 +11,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from synthetic_rgbd import box_object, cylinder_object, make_demo, make_observation  # noqa: E402
 
 from mt3.data.store import DemoStore  # noqa: E402
-from mt3.errors import RetrievalFailed, UnknownSkillError  # noqa: E402
+from mt3.errors import RetrievalFailed  # noqa: E402
 from mt3.geometry import pointcloud, se3  # noqa: E402
 from mt3.perception.encoders import VoxelOccupancyEncoder  # noqa: E402
 from mt3.retrieval.hierarchical import HierarchicalRetriever  # noqa: E402
@@ -75,10 +75,9 @@ def test_skill_filter(store_and_ids) -> None:
     assert retriever.object_name("push object") == "object"
 
 
-def test_unknown_skill_and_empty_store(store_and_ids, tmp_path: Path) -> None:
+def test_missing_skill_and_empty_store(store_and_ids, tmp_path: Path) -> None:
     store, encoder, _, _ = store_and_ids
-    with pytest.raises(UnknownSkillError):
-        HierarchicalRetriever(store, encoder).match("open the drawer")
+    assert HierarchicalRetriever(store, encoder).match("Push the object!").skill == "push object"
     with pytest.raises(RetrievalFailed):
         HierarchicalRetriever(store, encoder).object_name("open drawer")
     with pytest.raises(RetrievalFailed):
