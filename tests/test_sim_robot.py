@@ -151,3 +151,32 @@ def test_plan_to_carries_a_held_object_and_checks_it_for_collisions():
     assert np.linalg.norm(report.T_world_ee_reached[:3, 3] - [x, y - 0.2, z + 0.05]) < 0.01
     assert world.grasped("bar")
     assert world.object_pose("bar")[1, 3] == pytest.approx(y - 0.2, abs=0.02)
+
+
+@pytest.mark.slow
+def test_scripted_lift_succeeds_across_seeded_poses():
+    rng = np.random.default_rng(7)
+    ok = 0
+    for _ in range(12):
+        x, y = rng.uniform([0.45, -0.35], [0.82, 0.35])
+        yaw = rng.uniform(-np.pi / 4, np.pi / 4)
+        T = at(x, y)
+        T[:3, :3] = [[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]]
+        world = build_world([SceneObject("cube", box([BOX_HALF] * 3), T)], render=False)
+        robot = SimRobot(world)
+
+        def grasp(z: float) -> np.ndarray:
+            G = top_down(x, y, z)
+            G[:3, :3] = T[:3, :3] @ G[:3, :3]
+            return G
+
+        z = TABLE_HEIGHT + 0.03
+        robot.plan_to(grasp(z + 0.12))
+        for k in range(30):
+            robot.servo(grasp(z + 0.12 * (1 - (k + 1) / 30)))
+        robot.gripper("close")
+        for k in range(45):
+            robot.servo(grasp(z + 0.15 * (k + 1) / 45))
+        robot.hold(15)
+        ok += world.grasped("cube") and world.object_pose("cube")[2, 3] > TABLE_HEIGHT + 0.12
+    assert ok >= 11
