@@ -1,12 +1,15 @@
 """Benchmark RegistrationPoseEstimator and VoxelOccupancyEncoder on ray-cast partial views.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/pose_registration.py --n 20 --points 2048
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/pose_registration.py --n 20 --points 2048 [--sim 2]
 
 Scenes: an L-shaped block and a mug-like cylinder with a handle, seen from a camera placed like the
 simulator's head camera; the live object is the demo object rotated by a random yaw in the regime
 (+-45 or +-180 deg) about its centre and shifted up to 10 cm. Success: <= 5 mm at the object centre
 and <= 2 deg. Prints success rates, wall-clock times (median, p90) and CPU time per call (CPU time is the
 fairer number on a shared machine; OMP_NUM_THREADS=1 keeps Open3D from spinning idle threads).
+`--sim N` adds view pairs of the simulator's objects rendered by MuJoCo; there "ADD-S" (mean distance
+of each moved demo point to the nearest truly moved one) also counts symmetric objects (bowl, square
+peg/hole/button) as solved when the estimate is one of their equivalent poses.
 """
 from __future__ import annotations
 
@@ -41,11 +44,49 @@ def view(mesh, T_world_obj, rng, n_points):
     return pts[rng.choice(len(pts), n_points, replace=len(pts) < n_points)]
 
 
+def sim_pairs_benchmark(n_per_category: int, pairs_per_object: int) -> None:
+    """Pairs of MuJoCo head-camera views of the simulator's objects (exact masks, depth noise)."""
+    from scipy.spatial import cKDTree
+
+    from mt3.sim import perception_data
+
+    cfg = perception_data.PerceptionDataConfig(n_per_category=n_per_category, use_robosuite=False,
+                                               mask_noise_px=0, width=640, height=480)
+    sources = perception_data.default_sources(cfg)
+    for regime in (45.0, 180.0):
+        est = RegistrationPoseEstimator(RegistrationConfig(yaw_range_deg=regime))
+        rows: dict[str, list] = {}
+        for pair in perception_data.generate_pairs(cfg, sources, pairs_per_object, np.deg2rad(regime)):
+            demo = pc.voxel_downsample(pc.remove_outliers(pair.points_demo), 0.005)
+            live = pc.voxel_downsample(pc.remove_outliers(pair.points_live), 0.005)
+            c = demo.mean(axis=0).astype(np.float64)
+            c0 = time.process_time()
+            try:
+                res = est.estimate(demo, live)
+            except RegistrationFailed:
+                rows.setdefault(pair.object_id.split("-")[0], []).append((False, False, True, time.process_time() - c0))
+                continue
+            cpu = time.process_time() - c0
+            t_err = np.linalg.norm(se3.apply(res.T_delta, c[None]) - se3.apply(pair.T_delta, c[None]))
+            r_err = se3.rotation_distance(res.T_delta, pair.T_delta)
+            truth = se3.apply(pair.T_delta, demo.astype(np.float64))
+            adds = cKDTree(truth).query(se3.apply(res.T_delta, demo.astype(np.float64)))[0].mean()
+            rows.setdefault(pair.object_id.split("-")[0], []).append(
+                (t_err <= 0.005 and r_err <= np.deg2rad(2.0), adds <= 0.005, False, cpu))
+        for cat, r in rows.items():
+            a = np.array(r, dtype=float)
+            print(f"sim yaw +-{regime:.0f} deg  {cat:8s}  pose ok {int(a[:, 0].sum())}/{len(a)}  "
+                  f"ADD-S<=5mm {int(a[:, 1].sum())}/{len(a)}  refused {int(a[:, 2].sum())}  "
+                  f"CPU median {np.median(a[:, 3]) * 1000:.1f} ms")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=20, help="scenes per shape and regime")
     ap.add_argument("--points", type=int, default=2048, help="points per cloud")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--sim", type=int, default=0, metavar="N",
+                    help="also run N instances per simulator category (3 view pairs each)")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     encoder = VoxelOccupancyEncoder()
@@ -83,6 +124,8 @@ def main() -> None:
                   f"CPU median {np.median(cpu_ms):.1f} ms")
     ems = np.array(enc_times) * 1000.0
     print(f"VoxelOccupancyEncoder ({args.points} points): median {np.median(ems):.2f} ms  p90 {np.percentile(ems, 90):.2f} ms")
+    if args.sim:
+        sim_pairs_benchmark(args.sim, 3)
 
 
 if __name__ == "__main__":

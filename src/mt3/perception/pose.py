@@ -53,6 +53,7 @@ class RegistrationConfig:
     yaw_range_deg: float = 180.0
     n_yaw_hypotheses: int = 36
     voxel_size: float = 0.005
+    max_points: int = 1024
     up_weight: float = 8.0
     search_points: int = 64
     search_offset: float = 0.03
@@ -74,7 +75,7 @@ class RegistrationConfig:
             raise ConfigError(f"dof must be '4dof' or '6dof', got {self.dof!r}")
         if not 0 < self.yaw_range_deg <= 180:
             raise ConfigError(f"yaw_range_deg must be in (0, 180], got {self.yaw_range_deg}")
-        for name in ("n_yaw_hypotheses", "search_points", "search_iterations", "search_keep", "n_refine", "gicp_max_iterations"):
+        for name in ("n_yaw_hypotheses", "search_points", "search_iterations", "search_keep", "n_refine", "gicp_max_iterations", "max_points"):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
         for name in ("voxel_size", "search_offset", "search_step", "search_max_distance", "gicp_max_correspondence_distance", "gicp_tolerance", "fitness_distance", "max_inlier_rmse"):
@@ -85,6 +86,9 @@ class RegistrationConfig:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+_MAX_FIELD_CELLS = 100_000  # the coarse distance field coarsens beyond this (large objects)
 
 
 def _yaw_procrustes(src: np.ndarray, dst: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -124,9 +128,9 @@ class RegistrationPoseEstimator:
     def _coarse(self, src: np.ndarray, tgt: np.ndarray, w_src: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """Exhaustive yaw x (x, y)-offset scoring on a distance field of tgt -> best `search_keep` (yaw, t)."""
         cfg = self.config
-        res = cfg.voxel_size
         margin = cfg.search_offset + cfg.search_max_distance
         lo = tgt.min(axis=0) - margin
+        res = max(cfg.voxel_size, float(np.prod(tgt.max(axis=0) + margin - lo) / _MAX_FIELD_CELLS) ** (1.0 / 3.0))
         shape = np.ceil((tgt.max(axis=0) + margin - lo) / res).astype(int) + 1
         occ = np.ones(shape, dtype=bool)
         idx = np.floor((tgt - lo) / res).astype(int)
@@ -219,6 +223,10 @@ class RegistrationPoseEstimator:
                 f"too few points to register after {cfg.voxel_size} m voxels (demo {len(src)}, live {len(tgt)}); "
                 "check the segmentation mask", fitness=0.0, inlier_rmse=float("inf"))
         rng = np.random.default_rng(cfg.seed)
+        if len(src) > cfg.max_points:  # large objects: a fixed random subset keeps the time bounded
+            src = src[np.sort(rng.choice(len(src), cfg.max_points, replace=False))]
+        if len(tgt) > cfg.max_points:
+            tgt = tgt[np.sort(rng.choice(len(tgt), cfg.max_points, replace=False))]
         w_src, w_tgt = self._weights(src), self._weights(tgt)
         candidates, trees = self._search(src, tgt, w_src, w_tgt, rng)
         src_o3d, tgt_o3d = registration.prepare(src), registration.prepare(tgt)
