@@ -2,9 +2,13 @@
 
 `points_live_world ~= apply(T_delta, points_demo_world)`; MT3 then aligns the gripper at
 `T_delta @ T_world_ee_demo[0]`. `RegistrationPoseEstimator` is the analytic estimator:
-centroid alignment + a vectorised yaw-hypothesis search (4-DoF point-to-point ICP on a KD-tree),
-Open3D generalized-ICP refinement, and, in 4-DoF mode, projection to x, y, z, yaw about
-`rotation_center` (the paper's tabletop bias). A low-confidence result raises RegistrationFailed.
+1. global init: centroid alignment, then every yaw hypothesis x (x, y) offset scored on a distance
+   field of the live cloud; the best yaws are refined by a vectorised symmetric 4-DoF ICP (KD-trees);
+2. Open3D generalized-ICP refinement of the best candidate;
+3. in 4-DoF mode, projection to x, y, z, yaw about `rotation_center` (the paper's tabletop bias);
+4. confidence: symmetric fitness / inlier RMSE; below threshold it raises RegistrationFailed.
+Points on up-facing surfaces weigh more in the search (`up_weight`): from an elevated head camera
+they stay visible under any 4-DoF motion, while the visible vertical faces change with the view.
 """
 from __future__ import annotations
 
@@ -43,10 +47,15 @@ class PoseEstimator(Protocol):
 class RegistrationConfig:
     """Settings of RegistrationPoseEstimator (metres, degrees).
 
-    yaw_range_deg: search yaw in [-r, r]; r >= 180 searches the full circle.
-    n_yaw_hypotheses: initial yaws spread over that range. search_*: the coarse 4-DoF ICP
-    (points subsampled, correspondence gate shrinking from search_max_distance to fitness_distance).
-    fitness / inlier_rmse are symmetric (worse of demo->live and live->demo) at fitness_distance.
+    yaw_range_deg: search yaw in [-r, r]; 180 searches the full circle. n_yaw_hypotheses: yaws in it.
+    voxel_size / max_points: both clouds are voxelised, then capped to max_points (fixed seed).
+    up_weight: weight 1 + up_weight * |n_z| per point in the search (0 disables).
+    search_offset / search_step: the (x, y) grid around centroid alignment scored for each yaw;
+    search_points: points scored; search_keep: yaws kept for the symmetric 4-DoF ICP, whose
+    correspondence gate shrinks from search_max_distance to fitness_distance over search_iterations.
+    n_refine: best candidates refined by GICP (gicp_*); the best by weighted overlap wins.
+    fitness / inlier_rmse are symmetric (worse of demo->live and live->demo) at fitness_distance;
+    below min_fitness or above max_inlier_rmse the estimate raises RegistrationFailed.
     """
 
     dof: Literal["4dof", "6dof"] = "4dof"
@@ -75,12 +84,16 @@ class RegistrationConfig:
             raise ConfigError(f"dof must be '4dof' or '6dof', got {self.dof!r}")
         if not 0 < self.yaw_range_deg <= 180:
             raise ConfigError(f"yaw_range_deg must be in (0, 180], got {self.yaw_range_deg}")
-        for name in ("n_yaw_hypotheses", "search_points", "search_iterations", "search_keep", "n_refine", "gicp_max_iterations", "max_points"):
+        for name in ("n_yaw_hypotheses", "search_points", "search_iterations", "search_keep", "n_refine",
+                     "gicp_max_iterations", "max_points"):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
-        for name in ("voxel_size", "search_offset", "search_step", "search_max_distance", "gicp_max_correspondence_distance", "gicp_tolerance", "fitness_distance", "max_inlier_rmse"):
+        for name in ("voxel_size", "search_offset", "search_step", "search_max_distance",
+                     "gicp_max_correspondence_distance", "gicp_tolerance", "fitness_distance", "max_inlier_rmse"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be a positive number of metres, got {getattr(self, name)}")
+        if not self.up_weight >= 0:
+            raise ConfigError(f"up_weight must be >= 0, got {self.up_weight}")
         if not 0 <= self.min_fitness <= 1:
             raise ConfigError(f"min_fitness must be in [0, 1], got {self.min_fitness}")
 
@@ -105,7 +118,11 @@ def _yaw_procrustes(src: np.ndarray, dst: np.ndarray, w: np.ndarray) -> tuple[np
 
 
 class RegistrationPoseEstimator:
-    """Yaw-hypothesis search + generalized ICP (+ 4-DoF projection). See RegistrationConfig."""
+    """Yaw-hypothesis search + generalized ICP (+ 4-DoF projection). See the module and RegistrationConfig.
+
+    estimate(points_demo_world (N, 3), points_live_world (M, 3), rotation_center (3,) | None) -> PoseEstimate;
+    rotation_center defaults to the demo cloud centroid (MT3 passes the gripper tip, as the official code).
+    """
 
     def __init__(self, config: RegistrationConfig | None = None):
         self.config = config or RegistrationConfig()
@@ -136,7 +153,8 @@ class RegistrationPoseEstimator:
         idx = np.floor((tgt - lo) / res).astype(int)
         occ[idx[:, 0], idx[:, 1], idx[:, 2]] = False
         field = distance_transform_edt(occ, sampling=res).astype(np.float32)
-        pick = rng.choice(len(src), cfg.search_points, replace=False) if len(src) > cfg.search_points else np.arange(len(src))
+        m = cfg.search_points
+        pick = rng.choice(len(src), m, replace=False) if len(src) > m else np.arange(len(src))
         sub, w = src[pick].astype(np.float64), w_src[pick]
         yaw = self._yaw_grid()
         steps = np.arange(-cfg.search_offset, cfg.search_offset + 1e-9, cfg.search_step)
@@ -163,7 +181,9 @@ class RegistrationPoseEstimator:
         """
         return self._search(src, tgt, self._weights(src), self._weights(tgt), rng)[0]
 
-    def _search(self, src, tgt, w_src, w_tgt, rng):
+    def _search(self, src: np.ndarray, tgt: np.ndarray, w_src: np.ndarray, w_tgt: np.ndarray,
+                rng: np.random.Generator) -> tuple[np.ndarray, tuple[cKDTree, cKDTree]]:
+        """`search` with precomputed weights; also returns the KD-trees (src, tgt) for scoring."""
         cfg = self.config
         yaw, t = self._coarse(src, tgt, w_src, rng)
         tree_t, tree_s = cKDTree(tgt), cKDTree(src)
@@ -197,7 +217,8 @@ class RegistrationPoseEstimator:
         order = np.argsort(score)
         return se3.make(so3.rot_z(yaw[order]), t[order]), (tree_s, tree_t)
 
-    def _weighted_overlap(self, T: np.ndarray, src, tgt, w_src, w_tgt, trees) -> float:
+    def _weighted_overlap(self, T: np.ndarray, src: np.ndarray, tgt: np.ndarray, w_src: np.ndarray,
+                          w_tgt: np.ndarray, trees: tuple[cKDTree, cKDTree]) -> float:
         """Weighted symmetric inlier fraction of src moved by T against tgt (used to pick a candidate)."""
         tree_s, tree_t = trees
         gate = self.config.fitness_distance
