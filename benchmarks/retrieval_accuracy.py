@@ -33,9 +33,9 @@ def yaw_of(T: np.ndarray) -> np.ndarray:
 
 def evaluate(encoder, data, store_views: int) -> dict[str, dict[str, float]]:
     """Per split (and "all"): same-instance rate, within-30-deg rate, both, number of queries."""
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # CPU time: other load on a shared machine does not count
     emb = np.stack([encoder.encode(p) for p in data.points_world])
-    enc_ms = (time.perf_counter() - t0) / len(emb) * 1e3
+    enc_ms = (time.process_time() - t0) / len(emb) * 1e3
     obj = data.object_index
     view_no = np.concatenate([np.arange(np.sum(obj == o)) for o in np.unique(obj)])
     is_store = view_no < store_views
@@ -85,10 +85,10 @@ def main(argv: list[str] | None = None) -> dict:
                 r = res[split]
                 table.add_row(split, name, f"{r['same_instance']:.3f}", f"{r['within_30deg']:.3f}",
                               f"{r['both']:.3f}", str(r["n_queries"]))
-    console = Console()
+    console = Console(width=150)
     console.print(table)
     for name, res in results.items():
-        console.print(f"{name}: encode {res['encode_ms']['mean']:.1f} ms / call (2,048 points, 1 CPU thread)")
+        console.print(f"{name}: encode {res['encode_ms']['mean']:.1f} CPU ms / call (2,048 points, 1 thread)")
     console.print(f"data generation {gen_s:.0f} s; splits: train = seen instances, val_instance = unseen "
                   "instances of trained categories, val_category = held-out category")
     if args.json:

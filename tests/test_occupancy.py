@@ -97,3 +97,30 @@ def test_learned_geometry_encoder_is_deterministic():
     from mt3.errors import InvalidPointCloud
     with pytest.raises(InvalidPointCloud):
         enc.encode(np.full((10, 3), np.nan, np.float32))
+
+
+def test_train_encoder_logs_checkpoints_and_resumes(tmp_path):
+    """train_encoder writes model.pt + log.csv; a resumed run continues from its checkpoint."""
+    import csv
+    from types import SimpleNamespace
+
+    from mt3.perception.training import EncoderTrainConfig, TrainConfig, train_encoder
+
+    rng = np.random.default_rng(5)
+    centres = rng.uniform([0.45, -0.2, 0.0], [0.75, 0.2, 0.05], (6, 3))
+    pts, q, occ = box_batch(rng, centres, np.full((6, 3), 0.04))
+    views = SimpleNamespace(points_world=pts.numpy(), queries_world=q.numpy(), occupancy=occ.numpy() > 0.5,
+                            T_world_obj=np.tile(np.eye(4), (6, 1, 1)), object_index=np.arange(6))
+    cfg = EncoderTrainConfig(model=OccupancyConfig(backbone=TINY, embed_dim=8, decoder_widths=(32,)),
+                             train=TrainConfig(steps=6, batch_size=4, n_queries=64, eval_every=3, checkpoint_every=3))
+    first = train_encoder(cfg, tmp_path / "run", views, {"val": views}, progress=False)
+    assert first.steps == 6 and first.path.is_file() and 0 <= first.metrics["val/accuracy"] <= 1
+    rows = list(csv.DictReader(open(tmp_path / "run" / "log.csv")))
+    assert {r["split"] for r in rows} == {"train", "val"} and max(int(r["step"]) for r in rows) == 6
+    model = OccupancyEncoder.from_pretrained(first.path)
+    assert model.metadata["steps"] == 6 and model.metadata["train_config"]["train"]["steps"] == 6
+    cfg.train.steps = 9  # resume: continue from step 6
+    again = train_encoder(cfg, tmp_path / "run", views, {"val": views}, progress=False)
+    assert again.steps == 9
+    steps = [int(r["step"]) for r in csv.DictReader(open(tmp_path / "run" / "log.csv")) if r["split"] == "train"]
+    assert steps == list(range(1, 10))

@@ -100,7 +100,8 @@ def encoder_batch(data: Views, cfg: OccupancyConfig, n_queries: int, batch: int,
     """(points (B,n,3), queries (B,Q,3), occupancy (B,Q)) tensors for random (or given) views."""
     v = rng.integers(0, len(data.points_world), batch) if views is None else views
     pts = sample_points(data.points_world[v], cfg.backbone.n_points, rng)
-    qi = np.stack([rng.choice(data.queries_world.shape[1], n_queries, replace=False) for _ in v])
+    n_q = min(n_queries, data.queries_world.shape[1])
+    qi = np.stack([rng.choice(data.queries_world.shape[1], n_q, replace=False) for _ in v])
     q = np.take_along_axis(data.queries_world[v], qi[..., None], axis=1)
     occ = np.take_along_axis(data.occupancy[v], qi, axis=1)
     f = lambda a: torch.as_tensor(np.ascontiguousarray(a), dtype=torch.float32, device=device)  # noqa: E731
@@ -215,6 +216,16 @@ def train_pose(config: PoseTrainConfig, out: str | Path, train_data: Views,
 
 
 # ---------------------------------------------------------------- shared loop
+def lr_factor(step: int, tc: TrainConfig, elapsed_s: float) -> float:
+    """Linear warm-up over 5 % of the steps, then cosine decay to 5 % of ``lr``; progress is the larger
+    of step / steps and elapsed / max_time_s, so a time-limited run still ends at a low rate."""
+    progress = step / tc.steps
+    if tc.max_time_s is not None:
+        progress = max(progress, elapsed_s / tc.max_time_s)
+    warm = min(1.0, (step + 1) / max(1, tc.steps // 20))
+    return warm * (0.05 + 0.95 * 0.5 * (1.0 + math.cos(math.pi * min(progress, 1.0))))
+
+
 def _fit(model: SavableModel, config: EncoderTrainConfig | PoseTrainConfig,
          step_fn: Callable[[np.random.Generator], dict[str, torch.Tensor]], eval_fn: Callable[[], dict[str, float]],
          out: Path, resume: bool, progress: bool, metadata: dict[str, Any] | None) -> TrainResult:
@@ -222,16 +233,12 @@ def _fit(model: SavableModel, config: EncoderTrainConfig | PoseTrainConfig,
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(tc.seed)
     opt = torch.optim.AdamW(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
-    warm = max(1, tc.steps // 20)
-    sched = torch.optim.lr_scheduler.LambdaLR(  # linear warm-up, cosine decay to 5 %
-        opt, lambda s: min(1.0, (s + 1) / warm) * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * min(s, tc.steps) / tc.steps))))
     ckpt, log_path = out / "checkpoint.pt", out / "log.csv"
     start, elapsed = 0, 0.0
     if resume and ckpt.is_file():
         state = torch.load(ckpt, map_location="cpu", weights_only=True)
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
-        sched.load_state_dict(state["scheduler"])
         start, elapsed = int(state["step"]), float(state["elapsed_s"])
     elif log_path.exists():
         log_path.unlink()
@@ -247,12 +254,13 @@ def _fit(model: SavableModel, config: EncoderTrainConfig | PoseTrainConfig,
         step = start
         while step < tc.steps:
             model.train()
+            for group in opt.param_groups:
+                group["lr"] = tc.lr * lr_factor(step, tc, time.perf_counter() - t0)
             losses = step_fn(np.random.default_rng([tc.seed, step]))
             opt.zero_grad(set_to_none=True)
             losses["loss"].backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 5.0)
             opt.step()
-            sched.step()
             step += 1
             now = time.perf_counter() - t0
             for k, v in losses.items():
@@ -266,7 +274,7 @@ def _fit(model: SavableModel, config: EncoderTrainConfig | PoseTrainConfig,
                 fh.flush()
             if step % tc.checkpoint_every == 0 or step == tc.steps or timed_out:
                 torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(),
-                            "scheduler": sched.state_dict(), "step": step, "elapsed_s": now}, ckpt)
+                            "step": step, "elapsed_s": now}, ckpt)
             if timed_out:
                 break
     total = time.perf_counter() - t0
