@@ -145,13 +145,13 @@ DRAWER_START_OPEN = 0.8   # fraction of travel the drawer starts at for "close d
 
 
 def demo_close_drawer(p, _=None) -> list[Keyframe]:
-    """Closed fingers in front of the handle bar push it back in along -x."""
+    """Closed fingers lowered in front of the handle bar push it back in along -x, then lift."""
     q0 = DRAWER_START_OPEN * p.travel
-    front = _shift(_handle_grasp(p, q0), (0.03, 0.0, 0.0))
+    front = _shift(_handle_grasp(p, q0), (0.05, 0.0, 0.0))
     shut = _shift(_handle_grasp(p, -0.005), (0.02, 0.0, 0.0))
-    return [Keyframe(_up(front, APPROACH), CLOSED, wait=GRIP_WAIT), Keyframe(front, CLOSED, FAST),
-            Keyframe(shut, CLOSED, 0.05, 0.2), Keyframe(_shift(shut, (0.06, 0.0, 0.0)), CLOSED, FAST),
-            Keyframe(_up(_shift(shut, (0.06, 0.0, 0.0)), 0.08), CLOSED, FAST, 0.3)]
+    return [Keyframe(_up(front, APPROACH), CLOSED), Keyframe(front, CLOSED, FAST),
+            Keyframe(shut, CLOSED, 0.05, 0.2), Keyframe(_shift(shut, (0.01, 0.0, 0.0)), CLOSED, SLOW),
+            Keyframe(_up(_shift(shut, (0.01, 0.0, 0.0)), 0.08), CLOSED, FAST, 0.3)]
 
 
 def success_close(world, ctx: SkillContext) -> bool:

@@ -23,6 +23,7 @@ from mt3.sim.skills import SKILLS, MicroSkill, SkillContext, get_skill, topdown
 SPLITS = ("seen", "unseen", "all")
 PARK_POSE = se3.make_4dof(0.2, 0.6, TABLE_HEIGHT + 0.6, 0.0)   # secondary objects before the grasp
 CARRY_TCP = (0.55, 0.0, TABLE_HEIGHT + 0.32)                   # where a held object is grasped at reset
+REACH_SLACK = 0.03        # m the scripted EE keyframes may leave the task space by
 CLEARANCE = 0.012         # m between footprints
 TARGET_MARGIN = 0.04      # m of free table kept around the target for the gripper
 #: Distractors may also lie a little outside the task space (still on the table, in view).
@@ -101,14 +102,24 @@ class Task:
 
     # ------------------------------------------------------------------ scene
     def sample_target_pose(self, rng: np.random.Generator) -> np.ndarray:
-        """T_world_obj: origin uniform in the task space (kept inside by up to 10 cm), yaw within range."""
+        """T_world_obj: origin uniform in the task space (kept inside by up to 10 cm), yaw within range,
+        resampled until every scripted EE keyframe (e.g. an opened drawer's handle) lies over the
+        task space, so the interaction is reachable."""
         r = min(self.instance.footprint_radius, 0.10)
-        lo, hi = np.array(TASK_SPACE_XY_LO) + r, np.array(TASK_SPACE_XY_HI) - r
-        x, y = rng.uniform(lo, hi)
-        yaw = np.deg2rad(self.yaw_range_deg) * rng.uniform(-1.0, 1.0)
-        if CATEGORIES[self.instance.category].faces_robot:
-            yaw += np.arctan2(-y, -x)  # object +x (its front) toward the robot base
-        return se3.make_4dof(x, y, TABLE_HEIGHT, yaw)
+        lo, hi = np.array(TASK_SPACE_XY_LO), np.array(TASK_SPACE_XY_HI)
+        sec = self.secondary.params if self.secondary is not None else None
+        keys_xy = np.array([k.T_obj_ee[:2, 3] for k in self.skill.demonstrator(self.instance.params, sec)])
+        faces = CATEGORIES[self.instance.category].faces_robot
+        for _ in range(200):
+            x, y = rng.uniform(lo + r, hi - r)
+            yaw = np.deg2rad(self.yaw_range_deg) * rng.uniform(-1.0, 1.0)
+            if faces:
+                yaw += np.arctan2(-y, -x)  # object +x (its front) toward the robot base
+            T = se3.make_4dof(x, y, TABLE_HEIGHT, yaw)
+            pts = keys_xy @ T[:2, :2].T + T[:2, 3]
+            if np.all(pts >= lo - REACH_SLACK) and np.all(pts <= hi + REACH_SLACK):
+                return T
+        raise SimError(f"task {self.id}: no target pose keeps the interaction inside the task space")
 
     def make_scene(self, rng: np.random.Generator) -> list[SceneObject]:
         """Target at a random pose, the secondary parked (moved into the gripper by make_episode),
