@@ -65,11 +65,12 @@ def grasp_rollout(robot: SimRobot, T_world_cube: np.ndarray) -> bool:
     return world.grasped("cube") and world.object_pose("cube")[2, 3] > TABLE_HEIGHT + 0.12
 
 
-def timeit(fn, n: int) -> float:
-    t = time.perf_counter()
+def timeit(fn, n: int) -> tuple[float, float]:
+    """(wall ms, process CPU ms) per call; CPU time is less sensitive to a shared machine."""
+    t, c = time.perf_counter(), time.process_time()
     for _ in range(n):
         fn()
-    return (time.perf_counter() - t) / n * 1000.0
+    return ((time.perf_counter() - t) / n * 1000.0, (time.process_time() - c) / n * 1000.0)
 
 
 def main() -> None:
@@ -77,11 +78,12 @@ def main() -> None:
     parser.add_argument("--rollouts", type=int, default=10)
     args = parser.parse_args()
     rng = np.random.default_rng(0)
-    rows: list[tuple[str, float, str]] = []
+    rows: list[tuple[str, float | tuple[float, float], str]] = []
 
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     world = build_world(scene(rng), seed=0)
-    rows.append(("first scene build (parse+compile+GL)", (time.perf_counter() - t) * 1000, "ms"))
+    rows.append(("first scene build (parse+compile+GL)",
+                 ((time.perf_counter() - t) * 1000, (time.process_time() - c) * 1000), "ms"))
     rows.append(("scene build (cached assets)", timeit(lambda: build_world(scene(rng), seed=0,
                                                                            render=False), 3), "ms"))
     state = world.get_state()
@@ -112,21 +114,25 @@ def main() -> None:
         n_ok += ok
     minutes = (time.perf_counter() - t0) / 60.0
     world.reset()
-    times = []
+    times, cpu = [], []
     for i in range(5):
         world.reset()
         x, y = rng.uniform([0.45, -0.3], [0.8, 0.3])
+        c = time.process_time()
         times.append(robot.plan_to(top_down(x, y, 0.05)).planning_time_s)
+        cpu.append(time.process_time() - c)
     rows.append(("plan_to planning time, median of 5 (IK + RRTConnect)",
-                 float(np.median(times)) * 1000, "ms"))
+                 (float(np.median(times)) * 1000, float(np.median(cpu)) * 1000), "ms"))
     rows.append((f"grasp-and-lift success ({args.rollouts} seeded scenes)",
                  100.0 * n_ok / max(1, args.rollouts), "%"))
     rows.append(("grasp rollouts per minute (incl. scene build)", args.rollouts / minutes, "/min"))
     width = max(len(r[0]) for r in rows)
-    print(f"{'what':<{width}} | value")
-    print(f"{'-' * width}-|--------")
+    print(f"{'what':<{width}} |       wall |   CPU (process)")
+    print(f"{'-' * width}-|------------|----------------")
     for name, value, unit in rows:
-        print(f"{name:<{width}} | {value:8.2f} {unit}")
+        wall, cpu_ = value if isinstance(value, tuple) else (value, None)
+        cpu_s = f"{cpu_:9.2f} {unit}" if cpu_ is not None else ""
+        print(f"{name:<{width}} | {wall:8.2f} {unit:<4}| {cpu_s}")
 
 
 if __name__ == "__main__":
