@@ -153,15 +153,26 @@ def test_closed_loop_rollout_through_eval_runner(method, trained, store, embedde
 
 
 def test_resume_continues_from_last_checkpoint(store, embedder, tmp_path):
+    import shutil
+
     cfg = BCConfig(**{**TINY, "steps": 6})
     out = train("ret-bc", store, tmp_path / "m", cfg, embedder=embedder, progress=False)
-    first = torch.load(out / "interaction" / "last.pt", weights_only=True)
+    state = out / "interaction" / "last.pt"
+    shutil.copy(state, tmp_path / "step6.pt")
+    assert torch.load(state, weights_only=True)["step"] == 6
     train("ret-bc", store, out, cfg.replace(steps=10), embedder=embedder, progress=False, resume=True)
-    with pytest.raises(ModelError, match="another BC config"):  # resuming needs the same config
+    log = out / "interaction" / "loss.csv"
+    assert [r.split(",")[0] for r in log.read_text().splitlines()[1:]] == ["4", "6", "8", "10"]
+    weights_10 = torch.load(out / "interaction.pt", weights_only=True)["state_dict"]
+    # a run that died after its step-6 checkpoint: resuming drops the later log rows and redoes them
+    shutil.copy(tmp_path / "step6.pt", state)
+    train("ret-bc", store, out, cfg.replace(steps=10), embedder=embedder, progress=False, resume=True)
+    assert [r.split(",")[0] for r in log.read_text().splitlines()[1:]] == ["4", "6", "8", "10"]
+    again = torch.load(out / "interaction.pt", weights_only=True)["state_dict"]
+    for name, value in weights_10.items():  # the RNG state is restored too: the same result
+        torch.testing.assert_close(again[name], value)
+    with pytest.raises(ModelError, match="another BC config"):  # resuming needs the same recipe
         train("ret-bc", store, out, cfg.replace(lr=1e-2), embedder=embedder, progress=False)
-    rows = (out / "interaction" / "loss.csv").read_text().splitlines()
-    assert [r.split(",")[0] for r in rows[1:]] == ["4", "6", "8", "10"]
-    assert first["step"] == 6
 
 
 def test_factories_need_a_matching_checkpoint(store, trained, embedder):

@@ -46,7 +46,7 @@ class RolloutConfig:
     reach_tol_rad: float = 0.03
     max_steps_per_waypoint: int = 20
     terminal_threshold: float = 0.5
-    gripper_settle_steps: int = 10
+    gripper_settle_steps: int = 15
     cloud_update: str = "once"
     voxel_size: float = 0.005
     seed: int = 0

@@ -80,6 +80,7 @@ def train_policy(dataset: BCDataset, out_dir: Path, *, device: torch.device | No
     state_path, csv_path = out_dir / "last.pt", out_dir / "loss.csv"
     if resume and state_path.is_file():
         step = _load_state(state_path, model, optim, rng, config)
+        _truncate_log(csv_path, step)
     elif csv_path.exists():
         csv_path.unlink()
     new_csv = not csv_path.exists()
@@ -112,6 +113,18 @@ def train_policy(dataset: BCDataset, out_dir: Path, *, device: torch.device | No
             if bar is not None:
                 bar.update(task, completed=step, loss=f"{logs['total']:.3f}")
     return model.cpu().eval()
+
+
+def _truncate_log(csv_path: Path, step: int) -> None:
+    """Drop log rows written after the checkpoint being resumed (they will be written again)."""
+    if not csv_path.exists():
+        return
+    with csv_path.open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    with csv_path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=CSV_FIELDS)
+        writer.writeheader()
+        writer.writerows(r for r in rows if int(r["step"]) <= step)
 
 
 def _progress(enabled: bool):
