@@ -12,7 +12,7 @@ import numpy as np
 
 from mt3.errors import IKFailed, PlanningFailed
 from mt3.robot.ik import DifferentialIK, IKConfig
-from mt3.robot.planning import PlannerConfig, plan
+from mt3.robot.planning import PlannerConfig, ValidityFn, plan
 from mt3.robot.protocol import GripperCommand, MotionReport, Observation
 from mt3.sim import assets
 from mt3.sim.world import SimWorld
@@ -151,7 +151,7 @@ class SimRobot:
             self._robot_geom = self._robot_geom | geoms
             self._gripper_geom = self._gripper_geom | geoms
 
-    def validity_checker(self) -> "callable":
+    def validity_checker(self) -> ValidityFn:
         """is_valid(q (7,)) for the current world state. Held objects move with the gripper;
         contacts already present at the start are allowed (e.g. the resting posture)."""
         d = self._scratch

@@ -117,7 +117,6 @@ def _add_environment(spec: mujoco.MjSpec, config: SceneConfig) -> None:
                    size=[0.11, (-0.005 - FLOOR_Z) / 2, 0], pos=[0, 0, (FLOOR_Z - 0.005) / 2],
                    rgba=[0.15, 0.15, 0.15, 1], contype=0, conaffinity=0)
     cam = config.camera
-    pos, quat = pose_to_pos_quat(np.eye(4))
     mount = world.add_body(name="head_camera_mount", pos=list(cam.position_world))
     mount.add_camera(name=HEAD_CAMERA, fovy=cam.fovy_deg, pos=[0, 0, 0],
                      quat=list(mujoco_camera_quat_wxyz(cam.T_world_cam())))
