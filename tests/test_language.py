@@ -76,6 +76,7 @@ def test_paper_skill_names_are_fixed_points() -> None:
 
 
 SKILLS = ["open drawer", "close drawer", "pick up mug", "place mug in bowl", "insert peg into hole", "press button"]
+SKILLS_UNDER_TEST = SKILLS  # the simulator's micro skills
 
 
 def test_template_match_does_not_load_model(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -119,9 +120,25 @@ def test_semantic_paraphrase(matcher: SkillMatcher, command: str, skill: str) ->
     assert m.score >= matcher.threshold
 
 
-def test_pull_drawer_open_is_semantic(matcher: SkillMatcher) -> None:
-    m = matcher.match("pull the drawer open")
+def test_unseen_paraphrase_is_semantic(matcher: SkillMatcher) -> None:
+    m = matcher.match("yank the drawer open")
     assert m.method == "semantic" and m.skill == "open drawer"
+
+
+def test_resultative_forms_are_templates() -> None:
+    assert parse_command("push the drawer shut").skill == "close drawer"
+    assert parse_command("pull the drawer open").skill == "open drawer"
+    assert parse_command("push the tray").skill == "push tray"
+
+
+def test_every_simulated_task_command_matches(matcher: SkillMatcher) -> None:
+    """Each command the simulator's tasks use reaches its micro skill (templates or semantic)."""
+    from mt3.sim.skills import SKILLS
+
+    assert set(SKILLS) == set(SKILLS_UNDER_TEST)
+    for name, skill in SKILLS.items():
+        for command in skill.descriptions:
+            assert matcher.match(command).skill == name, command
 
 
 def test_unrelated_command_raises_with_suggestions(matcher: SkillMatcher) -> None:
@@ -137,10 +154,9 @@ def test_unknown_object_is_not_picked_silently(matcher: SkillMatcher) -> None:
     assert info.value.suggestions[0] == "open drawer"
 
 
-def test_ambiguous_paraphrase_raises(matcher: SkillMatcher) -> None:
-    """'push the drawer closed' is close to both drawer skills: no margin, so no silent pick."""
-    ranked = dict(matcher.scores("push the drawer closed"))
-    if abs(ranked["close drawer"] - ranked["open drawer"]) >= matcher.margin:
-        pytest.skip("model separates these two; ambiguity case not exercised")
-    with pytest.raises(UnknownSkillError):
-        matcher.match("push the drawer closed")
+@pytest.mark.parametrize("command", ["use the drawer", "operate the drawer", "the drawer"])
+def test_ambiguous_command_raises(matcher: SkillMatcher, command: str) -> None:
+    """Close to both drawer skills with no clear margin: refuse rather than pick one silently."""
+    with pytest.raises(UnknownSkillError) as info:
+        matcher.match(command)
+    assert set(info.value.suggestions[:2]) == {"open drawer", "close drawer"}

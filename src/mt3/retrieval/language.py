@@ -116,8 +116,9 @@ TEMPLATES: list[_Template] = [
     *_one("turn on device", "turn on", ("switch on",), ("turn|on", "switch|on")),
     *_one("turn off device", "turn off", ("switch off",), ("turn|off", "switch|off")),
     *_one("pick up object", "pick up", ("lift", "grab", "grasp", "lift up"), ("pick|up",)),
-    *_one("open object", "open"),
-    *_one("close object", "close", ("shut",)),
+    *_one("open object", "open", (), ("pull|open", "slide|open", "push|open", "swing|open", "pop|open")),
+    *_one("close object", "close", ("shut",),
+          ("push|shut", "push|closed", "slide|shut", "slide|closed", "swing|shut", "pull|shut", "pull|closed")),
     *_one("press object", "press"),
     *_one("push object", "push"),
     *_one("pull object", "pull"),
@@ -198,7 +199,7 @@ class SkillMatcher:
         known_skills: Iterable[str],
         descriptions: Mapping[str, Iterable[str]] | None = None,
         threshold: float = 0.75,
-        margin: float = 0.05,
+        margin: float = 0.1,
         embedder=None,
     ):
         if not 0.0 < threshold <= 1.0:
