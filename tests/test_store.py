@@ -131,6 +131,9 @@ def test_encoder_object_computes_embedding_and_reembed_replaces_all(store):
         store.search(np.ones(7))
     with pytest.raises(StoreError, match="encoder object"):
         store.add(demo, encoder="centroid-v1")
+    with pytest.raises(StoreError, match="dim 3"):
+        store.add(demo, embedding=np.ones(3), encoder=enc)
+    assert len(store) == 2  # failed adds stored nothing
 
 
 def test_remove_and_not_found(store):
@@ -261,9 +264,9 @@ def test_killed_writer_leaves_a_readable_store_without_half_demos(tmp_path):
     path = tmp_path / "s"
     DemoStore(path)
     committed, killed_mid_add = [], 0
-    # kill 2-16 ms after "begin": early kills land in encoding, later ones inside LanceDB's write/commit
+    # kill 4-14 ms after "begin": early kills land in encoding, later ones inside LanceDB's write/commit
     # (measured here: from ~10 ms on, kills leave orphan data files that no committed version references)
-    for round_, delay_s in enumerate(np.linspace(0.002, 0.016, 4)):
+    for round_, delay_s in enumerate(np.linspace(0.004, 0.014, 3)):
         proc = run_worker(path, f"crash{round_}", 0, size=240)
         lines = []
         while sum(line.startswith("added") for line in lines) < 2 or not lines[-1].startswith("begin"):

@@ -166,6 +166,9 @@ class DemoStore:
                                      "embeddings, or pass the embedding")
                 emb = encoder.encode(points)
             emb = None if emb is None else schema.check_embedding(emb)
+            dim = getattr(encoder, "dim", None)
+            if emb is not None and isinstance(dim, int) and emb.shape[0] != dim:
+                raise StoreError(f"embedding has dim {emb.shape[0]} but encoder {encoder_name!r} has dim {dim}")
             rows.append(schema.demo_to_row(demo, uuid.uuid4().hex, points, emb, encoder_name,
                                            self.rgb_format, self.jpeg_quality))
         if not rows:
