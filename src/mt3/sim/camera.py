@@ -5,12 +5,13 @@ OpenCV camera frame (x right, y down, z forward): T_world_cam = T_world_mjcam @ 
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from mt3.errors import ConfigError
+from mt3.errors import ConfigError, SimError
 
 #: OpenCV camera frame expressed in MuJoCo's camera frame (flip y and z).
 T_MJCAM_CVCAM = np.diag([1.0, -1.0, -1.0, 1.0])
@@ -89,7 +90,13 @@ class CameraRenderer:
 
     def __init__(self, model: mujoco.MjModel, camera: str, width: int, height: int):
         self.camera = camera
-        self._renderer = mujoco.Renderer(model, height=height, width=width)
+        try:
+            self._renderer = mujoco.Renderer(model, height=height, width=width)
+        except Exception as exc:  # no display / no EGL: say how to fix it
+            raise SimError(
+                f"could not create an OpenGL context for the head camera ({exc}); MUJOCO_GL="
+                f"{os.environ.get('MUJOCO_GL')!r}. Set MUJOCO_GL=egl (headless) before Python "
+                "imports mujoco, or build the world with render=False") from exc
         self._opt = mujoco.MjvOption()
         # Hide site and collision-only groups; show visual geoms (groups 0-2) only.
         self._opt.geomgroup[:] = [1, 1, 1, 0, 0, 0]
