@@ -6,7 +6,8 @@ registration and trajectory transfer); rendering and motion planning are exclude
 Demos are synthetic: ray-cast RGB-D of box / prism objects (about 2,000 object pixels) at random
 4-DoF poses, spread over many micro skills, in a fresh DemoStore per size. Timings are steady
 state: the first query is a warm-up and each skill's target noun has been looked up once.
-Failed decisions (e.g. RegistrationFailed) are timed too and counted by type.
+Failed decisions (e.g. RegistrationFailed) are timed too and counted by type. Wall-clock and process
+CPU time are both reported (the CPU figure is the fairer one on a shared, oversubscribed machine).
 
     .venv/bin/python benchmarks/decision_latency.py --sizes 10 1000 10000 --queries 30
 """
@@ -103,20 +104,22 @@ def run(sizes: list[int], n_queries: int, seed: int) -> list[dict]:
                 scene = {skill.split()[-1]: (parts, T_delta @ T_demo),
                          "distractor_0": (box_object((0.05, 0.05, 0.05), False), se3.make_4dof(0.45, 0.3, 0.0, 0.3))}
                 queries.append((describe(skill), make_observation(scene, CAMERA), T_delta @ T_demo, p))
-            decision, stages, failures, errors, same_instance = [], {}, {}, [], 0
+            decision, cpu, stages, failures, errors, same_instance = [], [], {}, {}, [], 0
             for q, (command, obs, T_world_obj, p_query) in enumerate(queries):
-                t = time.perf_counter()
+                t, c = time.perf_counter(), time.process_time()
                 try:
                     plan = policy.reset(obs, command)
                 except Exception as exc:  # noqa: BLE001 - counted and reported by type (and timed)
                     if q > 0:
                         decision.append(time.perf_counter() - t)
+                        cpu.append(time.process_time() - c)
                         failures[type(exc).__name__] = failures.get(type(exc).__name__, 0) + 1
                     continue
-                dt = time.perf_counter() - t
+                dt, dc = time.perf_counter() - t, time.process_time() - c
                 if q == 0:
                     continue  # warm-up (first search loads the store's embedding mirror)
                 decision.append(dt)
+                cpu.append(dc)
                 # Error of T_delta against the truth for the demo actually retrieved.
                 p = pool_of[plan.demo_id]
                 same_instance += pool[p][0] is pool[p_query][0]
@@ -127,6 +130,7 @@ def run(sizes: list[int], n_queries: int, seed: int) -> list[dict]:
             ms = np.array(decision) * 1000
             row = {"n_demos": n, "n_skills": len(skills), "queries": len(ms), "failures": failures,
                    "median_ms": float(np.median(ms)), "p90_ms": float(np.percentile(ms, 90)),
+                   "cpu_median_ms": float(np.median(cpu) * 1000),
                    "stage_median_ms": {k: float(np.median(v) * 1000) for k, v in stages.items()},
                    "median_T_delta_error_mm": float(np.median(errors) * 1000) if errors else None,
                    "same_instance_retrieved": same_instance, "build_store_s": build_s}
@@ -144,11 +148,13 @@ def main() -> None:
     args = parser.parse_args()
     results = run(args.sizes, args.queries, args.seed)
     stage_names = ["language", "segment", "embed", "retrieve", "pose"]
-    print("\n| demos | skills | median ms | p90 ms | " + " | ".join(f"{s} ms" for s in stage_names) + " | failures |")
-    print("|---:|---:|---:|---:|" + "---:|" * len(stage_names) + "---:|")
+    print("\n| demos | skills | median ms | p90 ms | CPU median ms | "
+          + " | ".join(f"{s} ms" for s in stage_names) + " | failures |")
+    print("|---:|---:|---:|---:|---:|" + "---:|" * len(stage_names) + "---:|")
     for r in results:
         st = " | ".join(f"{r['stage_median_ms'].get(s, float('nan')):.1f}" for s in stage_names)
-        print(f"| {r['n_demos']} | {r['n_skills']} | {r['median_ms']:.1f} | {r['p90_ms']:.1f} | {st} | {sum(r['failures'].values())} |")
+        head = f"| {r['n_demos']} | {r['n_skills']} | {r['median_ms']:.1f} | {r['p90_ms']:.1f} | {r['cpu_median_ms']:.1f}"
+        print(f"{head} | {st} | {sum(r['failures'].values())} |")
     if args.json:
         args.json.write_text(json.dumps(results, indent=2))
 
