@@ -43,6 +43,8 @@ class DemoStore:
 
     rgb_format: "jpeg" (default, ~50 KB at 640x480, lossy) or "png" (lossless); voxel_size: metres for
     the stored object cloud (`points(id)`); the encoder of each row is recorded by name.
+    auto_compact_every: after this many commits by this handle, merge small LanceDB fragments and drop
+    versions older than 30 s (None: never; call `compact()` yourself).
     """
 
     def __init__(self, path: str | os.PathLike, create: bool = True, *, rgb_format: str = "jpeg",
