@@ -107,5 +107,6 @@ def run_policy(policy: Policy, robot: Robot, command: str, *, max_steps: int = 9
         stage = _stage_of(exc)
         if stage is None:
             raise
+        plan = plan or getattr(policy, "current_plan", None)  # what was decided before the refusal
         return Rollout(plan, False, stage, f"{type(exc).__name__}: {exc}", steps, timings)
     return Rollout(plan, True, None, "", steps, timings)

@@ -98,6 +98,11 @@ class PhasedPolicy:
         self._command = ""
         self._in_interaction = False
 
+    @property
+    def current_plan(self) -> Plan | None:
+        """This episode's plan so far (partly filled when a phase raised during reset)."""
+        return self._plan
+
     def reset(self, observation: Observation, command: str) -> Plan:
         self._plan = Plan(method=self.name, command=command)
         self._command = command
