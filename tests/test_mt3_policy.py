@@ -153,3 +153,18 @@ def test_replay_phase_retrieves_itself_for_bc_ret(store: DemoStore) -> None:
     first = replay.act(obs)
     demo = store.get(plan.demo_id)
     np.testing.assert_allclose(first.T_world_ee, obs.T_world_ee @ se3.inverse(demo.T_world_ee[0]) @ demo.T_world_ee[1])
+
+
+@pytest.mark.slow
+def test_end_to_end_in_simulation(tmp_path: Path) -> None:
+    """2 micro skills, 1 scripted demo each, 2 rollouts each on fresh scenes (new poses, distractors)."""
+    import json
+
+    from mt3.eval.runner import BenchConfig, run_bench
+
+    config = BenchConfig(name="e2e", skills=("pick up mug", "open drawer"), n_instances=1, rollouts=2,
+                         distractors=(5, 8), out=str(tmp_path))
+    episodes = json.loads((run_bench(config) / "results.json").read_text())["episodes"]
+    assert len(episodes) == 4 and {e["method"] for e in episodes} == {"mt3"}
+    assert all(e["plan"] and e["plan"]["demo_id"] for e in episodes)
+    assert sum(e["success"] for e in episodes) >= 3, [(e["task"], e["failure"], e["error"]) for e in episodes]
