@@ -153,7 +153,30 @@ def _cached_arm_spec() -> mujoco.MjSpec:
     _patch_robot(robot)
     grip = _load_gripper(assets)
     robot.attach(grip, site=robot.site("gripper_mount"), prefix=GRIPPER_PREFIX)
+    _inline_meshes(robot)
     return robot
+
+
+def _inline_meshes(spec: mujoco.MjSpec) -> None:
+    """Replace mesh files by their decoded vertices and faces (in the mesh file's frame, scale
+    applied), so later compiles skip reading and parsing ~240k vertices of OBJ/STL (about half
+    of a scene's compile time). Geometry matches the file-based model to ~1e-6 m."""
+    try:
+        model = spec.compile()
+    except ValueError as exc:
+        raise SimError(f"the Sawyer + Robotiq assets do not compile: {exc}") from exc
+    for mesh in spec.meshes:
+        i = model.mesh(mesh.name).id
+        va, vn = model.mesh_vertadr[i], model.mesh_vertnum[i]
+        fa, fn = model.mesh_faceadr[i], model.mesh_facenum[i]
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, model.mesh_quat[i])
+        # Compiled vertices are centred and aligned to the mesh's inertia frame: undo that.
+        verts = model.mesh_vert[va:va + vn].astype(np.float64) @ R.reshape(3, 3).T + model.mesh_pos[i]
+        mesh.file = ""
+        mesh.scale = [1.0, 1.0, 1.0]
+        mesh.uservert = verts.reshape(-1).tolist()
+        mesh.userface = model.mesh_face[fa:fa + fn].reshape(-1).tolist()
 
 
 def arm_spec() -> mujoco.MjSpec:
