@@ -7,7 +7,7 @@ import pytest
 from mt3.data.demo import Demo
 from mt3.errors import DemoRejected
 from mt3.geometry import se3
-from mt3.sim.demonstrator import record_demo, world_keyframes
+from mt3.sim.demonstrator import record_demo, record_suite, world_keyframes
 from mt3.sim.skills import SKILLS
 from mt3.sim.tasks import SuiteConfig, TaskSuite, make_episode
 
@@ -68,6 +68,13 @@ def test_a_failing_rollout_is_rejected():
     broken = dataclasses.replace(task, skill=dataclasses.replace(task.skill, demonstrator=hover))
     with pytest.raises(DemoRejected, match="success check"):
         record_demo(broken, np.random.default_rng(0))
+
+
+def test_record_suite_yields_one_demo_per_task():
+    suite = TaskSuite(SuiteConfig(seed=0, n_instances=2, skills=("press button",), distractors=(5, 5)))
+    out = list(record_suite(suite, demos_per_task=1))
+    assert [t.id for t, _ in out] == suite.ids()
+    assert all(isinstance(d, Demo) and d.metadata["task"] == t.id for t, d in out)
 
 
 @pytest.mark.slow

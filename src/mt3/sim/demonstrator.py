@@ -18,7 +18,7 @@ from mt3.data.demo import Demo
 from mt3.errors import DemoRejected, PlanningFailed
 from mt3.geometry import se3
 from mt3.sim.skills import Keyframe
-from mt3.sim.tasks import Episode, Task, make_episode, teleport_arm
+from mt3.sim.tasks import Episode, Task, TaskSuite, make_episode, teleport_arm
 
 ROBOT_NAME = "sawyer+robotiq85"
 MAX_ROT_SPEED = 1.0        # rad/s during interpolation
@@ -133,3 +133,24 @@ def record_demo(task: Task, rng: np.random.Generator) -> Demo:
                   "camera": "head_camera", "T_world_obj": T_world_obj.tolist(), "secondary_instance": task.secondary.id if task.secondary else None,
                   "record_time_s": round(time.perf_counter() - t0, 3)},
     )
+
+
+def record_suite(suite: TaskSuite, demos_per_task: int = 1, max_tries: int = 3):
+    """Yield (task, Demo) for every task of a suite, `demos_per_task` each, scenes from
+    `suite.scene_rng(task, k)`; a rejected scene is retried with the next scene (at most
+    `max_tries` rejections per demo, then that demo is skipped and (task, DemoRejected) is yielded)."""
+    for task in suite:
+        scene = 0
+        for _ in range(demos_per_task):
+            last: DemoRejected | None = None
+            for _ in range(max_tries):
+                rng = suite.scene_rng(task, scene)
+                scene += 1
+                try:
+                    yield task, record_demo(task, rng)
+                    last = None
+                    break
+                except DemoRejected as exc:
+                    last = exc
+            if last is not None:
+                yield task, last
