@@ -7,6 +7,7 @@ import pytest
 
 from mt3.errors import IKFailed, PlanningFailed
 from mt3.robot.protocol import Robot
+from mt3.sim.assets import READY_QPOS
 from mt3.sim.robot import SimRobot
 from mt3.sim.scene import TABLE_HEIGHT, SceneObject, build_world
 
@@ -180,3 +181,25 @@ def test_scripted_lift_succeeds_across_seeded_poses():
         robot.hold(15)
         ok += world.grasped("cube") and world.object_pose("cube")[2, 3] > TABLE_HEIGHT + 0.12
     assert ok >= 11
+
+
+def test_ik_solve_round_trips_through_forward_kinematics(setup):
+    _, robot = setup
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        x, y, z = rng.uniform([0.45, -0.3, -0.02], [0.8, 0.3, 0.2])
+        yaw = rng.uniform(-np.pi, np.pi)
+        T = top_down(x, y, z)
+        c, s = np.cos(yaw), np.sin(yaw)
+        T[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ T[:3, :3]
+        q = robot.ik.solve(T, READY_QPOS)
+        assert np.all(q >= robot.ik.lower) and np.all(q <= robot.ik.upper)
+        T_fk = robot.ik.fk(q)
+        assert np.linalg.norm(T_fk[:3, 3] - T[:3, 3]) < 1e-3
+        assert np.arccos(np.clip((np.trace(T_fk[:3, :3].T @ T[:3, :3]) - 1) / 2, -1, 1)) < 1e-2
+        # Multi-seed goal IK from the (far) home posture finds it too, best solution first.
+        robot.world.reset()
+        sols = robot.solve_ik(T)
+        assert np.linalg.norm(robot.ik.fk(sols[0])[:3, 3] - T[:3, 3]) < 1e-3
+    with pytest.raises(IKFailed, match="out of reach"):
+        robot.ik.solve(top_down(1.8, 0.0, 0.0), robot.world.home_qpos)
