@@ -9,7 +9,7 @@ from mt3.errors import DemoRejected
 from mt3.geometry import se3
 from mt3.sim.demonstrator import record_demo, record_suite, world_keyframes
 from mt3.sim.skills import SKILLS
-from mt3.sim.tasks import SuiteConfig, TaskSuite, make_episode
+from mt3.sim.tasks import SuiteConfig, TaskSuite
 
 SUITE = TaskSuite(SuiteConfig(seed=0, n_instances=5))
 
@@ -18,10 +18,20 @@ def _task(skill: str, index: int = 0):
     return [t for t in SUITE if t.skill.name == skill][index]
 
 
+_DEMOS: dict[str, Demo] = {}
+
+
+def _demo(skill: str) -> Demo:
+    """One demo per skill (instance 1, rng 11), recorded once per test session."""
+    if skill not in _DEMOS:
+        _DEMOS[skill] = record_demo(_task(skill, 1), np.random.default_rng(11))
+    return _DEMOS[skill]
+
+
 @pytest.mark.parametrize("skill", sorted(SKILLS))
 def test_scripted_demo_succeeds_and_is_a_valid_mt3_demo(skill):
     task = _task(skill, 1)
-    demo = record_demo(task, np.random.default_rng(11))
+    demo = _demo(skill)
     assert isinstance(demo, Demo)
     demo.validate()
     assert demo.skill == skill and demo.object_name == task.target and demo.description == task.description
@@ -29,14 +39,15 @@ def test_scripted_demo_succeeds_and_is_a_valid_mt3_demo(skill):
     assert demo.metadata["instance"] == task.instance.id and demo.metadata["robot"] == "sawyer+robotiq85"
     assert demo.rgb.shape == (480, 640, 3) and demo.mask.sum() > 50 and demo.sim_state is not None
     assert demo.rate_hz == 30.0 and demo.n > 30
-    # 30 Hz trajectory from the start (alignment) pose: the first pose is the scripted start pose.
     steps = se3.translation_distance(demo.T_world_ee[1:], demo.T_world_ee[:-1])
     assert steps.max() < 0.1 / 30 * 1.5 + 0.003          # never faster than ~10 cm/s
-    # The mask really covers the target: its points are near the object's origin.
+    # The mask really covers the target: its points surround the object's ground-truth origin.
     pts = demo.points_world(voxel_size=0.01)
-    ep = make_episode(task, np.random.default_rng(demo.metadata["seed"]), render=False)
-    p_obj = ep.world.object_pose(task.target)[:3, 3]
+    p_obj = np.asarray(demo.metadata["T_world_obj"])[:3, 3]
     assert np.linalg.norm(np.median(pts, axis=0)[:2] - p_obj[:2]) < 0.25
+    # The first pose is the scripted start (alignment) pose of this scene.
+    traj = world_keyframes(task, np.asarray(demo.metadata["T_world_obj"]))
+    assert se3.translation_distance(demo.T_world_ee[0], traj.T_world_ee[0]) < 0.005
 
 
 def test_same_seed_gives_the_same_demo():
@@ -47,13 +58,11 @@ def test_same_seed_gives_the_same_demo():
     np.testing.assert_array_equal(a.rgb, b.rgb)
 
 
-def test_demo_start_pose_is_the_object_frame_keyframe():
-    task = _task("open drawer", 2)
-    demo = record_demo(task, np.random.default_rng(3))
-    ep = make_episode(task, np.random.default_rng(demo.metadata["seed"]), render=False)
-    traj = world_keyframes(task, ep.world.object_pose(task.target))
-    assert se3.translation_distance(demo.T_world_ee[0], traj.T_world_ee[0]) < 0.005
-    assert demo.gripper[0] == 0.0 and demo.gripper.max() == 1.0   # grasp event recorded
+def test_grasp_events_are_recorded():
+    demo = _demo("open drawer")
+    assert demo.gripper[0] == 0.0 and demo.gripper.max() == 1.0 and demo.gripper[-1] == 0.0
+    place = _demo("place mug in bowl")
+    assert place.gripper[0] == 1.0 and place.gripper[-1] == 0.0   # starts holding the mug, releases it
 
 
 def test_a_failing_rollout_is_rejected():
