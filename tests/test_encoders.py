@@ -28,7 +28,7 @@ def test_unit_norm_float32_deterministic(enc):
     assert e1.dtype == np.float32 and e1.shape == (enc.dim,)
     assert np.linalg.norm(e1) == pytest.approx(1.0, abs=1e-5)
     np.testing.assert_array_equal(e1, e2)
-    assert enc.name == "voxel-occupancy-v1" and ENCODERS[enc.name] is VoxelOccupancyEncoder
+    assert enc.name == "voxel-occupancy-v2" and ENCODERS[enc.name] is VoxelOccupancyEncoder
 
 
 def test_cosine_decreases_with_pose_distance(enc):
@@ -38,7 +38,15 @@ def test_cosine_decreases_with_pose_distance(enc):
            for dx in (0.0, 0.01, 0.04, 0.15)]
     assert cos[0] > 0.97  # a new sample of the same object in the same pose
     assert cos[0] > cos[1] > cos[2] > cos[3]
-    assert cos[3] < 0.2
+    assert cos[3] < 0.9  # only the shape grid (weight 0.8) still matches 15 cm away
+
+
+def test_same_shape_elsewhere_beats_other_shape_nearby(enc):
+    rng = np.random.default_rng(3)
+    ref = enc.encode(box_surface([0.08, 0.08, 0.10], [0.6, 0.1, -0.05], 2048, rng))
+    same_far = enc.encode(box_surface([0.08, 0.08, 0.10], [0.75, -0.1, -0.05], 2048, rng))
+    other_near = enc.encode(box_surface([0.14, 0.05, 0.06], [0.62, 0.1, -0.07], 2048, rng))
+    assert float(ref @ same_far) > float(ref @ other_near)
 
 
 def test_shape_matters_at_the_same_place(enc):
@@ -60,8 +68,8 @@ def test_bad_input_raises(enc):
 
 
 def test_config_names_the_embedding_space():
-    small = VoxelOccupancyEncoder(VoxelOccupancyConfig(shape=(8, 8, 4)))
-    assert small.dim == 256 and small.name.startswith("voxel-occupancy-v1-")
+    small = VoxelOccupancyEncoder(VoxelOccupancyConfig(shape=(8, 8, 4), shape_cells=4))
+    assert small.dim == 256 + 64 and small.name.startswith("voxel-occupancy-v2-")
     assert small.name != VoxelOccupancyEncoder().name
     with pytest.raises(ConfigError):
         VoxelOccupancyConfig(lo=(1, 0, 0), hi=(0, 1, 1))

@@ -2,7 +2,8 @@
 
 Retrieval ranks demos by cosine similarity of these embeddings, so they must reflect both the
 object's shape and its pose (the paper's PointNet++ occupancy encoder does; `VoxelOccupancyEncoder`
-is the analytic baseline: Gaussian-splatted occupancy in a world-aligned grid over the task space).
+is the analytic baseline: Gaussian-splatted occupancy in a world-aligned grid over the task space,
+concatenated with occupancy in a centroid-centred, world-axis-aligned grid for the shape alone).
 """
 from __future__ import annotations
 
@@ -33,74 +34,100 @@ class GeometryEncoder(Protocol):
 
 @dataclass(frozen=True)
 class VoxelOccupancyConfig:
-    """World-aligned grid: box lo..hi (metres, world frame), `shape` cells, Gaussian blur sigma in cells.
+    """Two grids, both world-axis-aligned, each Gaussian-blurred by sigma (in cells):
 
-    Defaults cover the simulated task space (x 0.35..0.90, y -0.45..0.45, table top z -0.10 up 0.40 m).
+    pose grid: the box lo..hi (metres, world frame) in `shape` cells, so the embedding encodes where
+    the object is. Defaults cover the simulated task space (x 0.35..0.90, y -0.45..0.45, table top
+    z -0.10 up 0.40 m). shape grid: a cube of half-size `shape_half_extent` m centred on the cloud's
+    centroid in `shape_cells`^3 cells, so the same object elsewhere still looks alike.
+    shape_weight in [0, 1]: the cosine of two embeddings is
+    shape_weight * cos(shape grids) + (1 - shape_weight) * cos(pose grids).
     """
 
     lo: tuple[float, float, float] = (0.35, -0.45, -0.11)
     hi: tuple[float, float, float] = (0.90, 0.45, 0.29)
-    shape: tuple[int, int, int] = (22, 36, 16)
+    shape: tuple[int, int, int] = (14, 22, 10)
     sigma_cells: float = 1.0
+    shape_half_extent: float = 0.12
+    shape_cells: int = 16
+    shape_sigma_cells: float = 0.5
+    shape_weight: float = 0.8
 
     def __post_init__(self) -> None:
         lo, hi = np.asarray(self.lo, float), np.asarray(self.hi, float)
         if lo.shape != (3,) or hi.shape != (3,) or not np.all(hi > lo):
             raise ConfigError(f"encoder box needs lo < hi, both (3,), got lo={self.lo} hi={self.hi}")
-        if len(self.shape) != 3 or min(self.shape) < 1:
-            raise ConfigError(f"encoder grid shape must be 3 positive ints, got {self.shape}")
-        if not self.sigma_cells >= 0:
-            raise ConfigError(f"sigma_cells must be >= 0, got {self.sigma_cells}")
+        if len(self.shape) != 3 or min(self.shape) < 1 or self.shape_cells < 1:
+            raise ConfigError(f"encoder grid shapes must be positive ints, got {self.shape}, {self.shape_cells}")
+        if not (self.sigma_cells >= 0 and self.shape_sigma_cells >= 0 and self.shape_half_extent > 0):
+            raise ConfigError("sigma_cells, shape_sigma_cells must be >= 0 and shape_half_extent > 0")
+        if not 0 <= self.shape_weight <= 1:
+            raise ConfigError(f"shape_weight must be in [0, 1], got {self.shape_weight}")
+
+
+def _soft_occupancy(points: np.ndarray, lo: np.ndarray, cell: np.ndarray, shape: np.ndarray,
+                    sigma: float) -> np.ndarray:
+    """Trilinear splat of (N, 3) points into a grid with corner `lo`, blurred, square-rooted, unit-norm.
+
+    Returns the flattened grid, or all zeros when no point falls in it.
+    """
+    g = (points - lo) / cell - 0.5  # continuous cell coordinates (cell centres at integers)
+    g = g[np.all((g > -1.0) & (g < shape), axis=1)]
+    dim = int(np.prod(shape))
+    if not len(g):
+        return np.zeros(dim)
+    base = np.floor(g).astype(np.int64)
+    frac = g - base
+    nx, ny, nz = shape
+    idx = base[None] + _CORNERS[:, None, :]  # (8, N, 3)
+    w = np.prod(np.where(_CORNERS[:, None, :] == 1, frac[None], 1.0 - frac[None]), axis=2)  # (8, N)
+    ok = np.all((idx >= 0) & (idx < shape), axis=2)
+    flat = (idx[..., 0] * ny + idx[..., 1]) * nz + idx[..., 2]
+    vol = np.bincount(flat[ok], weights=w[ok], minlength=dim).reshape(nx, ny, nz)
+    if sigma > 0:
+        vol = gaussian_filter(vol, sigma=sigma, mode="constant", truncate=2.5)
+    vec = np.sqrt(np.maximum(vol.ravel(), 0.0))
+    norm = float(np.sqrt(np.sum(vec * vec)))  # not BLAS: its thread start-up dominates here
+    return vec / norm if norm > 0 else vec
 
 
 class VoxelOccupancyEncoder:
-    """Soft occupancy of the object cloud in a world-aligned grid, flattened and L2-normalised.
+    """Soft occupancy of the object cloud in a pose grid and a shape grid (see VoxelOccupancyConfig).
 
-    Points are trilinearly splatted into the grid (so results vary smoothly with the pose), the
-    grid is Gaussian-blurred (nearby poses and similar shapes overlap, giving high cosine) and
-    square-rooted (dense near-camera surfaces do not dominate). Deterministic, ~1 ms for 2,048 points.
+    Points are trilinearly splatted (so results vary smoothly with the pose), each grid is
+    Gaussian-blurred (nearby poses and similar shapes overlap, giving high cosine) and square-rooted
+    (dense near-camera surfaces do not dominate); the two unit grids are weighted by the square roots
+    of their weights and concatenated. Deterministic, ~1-2 ms for 2,048 points.
     """
 
     def __init__(self, config: VoxelOccupancyConfig | None = None):
-        self.config = config or VoxelOccupancyConfig()
-        self._lo = np.asarray(self.config.lo, dtype=np.float64)
-        self._shape = np.asarray(self.config.shape, dtype=np.int64)
-        self._cell = (np.asarray(self.config.hi, dtype=np.float64) - self._lo) / self._shape
-        self.dim = int(np.prod(self._shape))
-        if self.config == VoxelOccupancyConfig():
-            self.name = "voxel-occupancy-v1"
+        c = self.config = config or VoxelOccupancyConfig()
+        self._lo = np.asarray(c.lo, dtype=np.float64)
+        self._shape = np.asarray(c.shape, dtype=np.int64)
+        self._cell = (np.asarray(c.hi, dtype=np.float64) - self._lo) / self._shape
+        self._shape_grid = np.full(3, c.shape_cells, dtype=np.int64)
+        self._shape_cell = np.full(3, 2 * c.shape_half_extent / c.shape_cells)
+        self.dim = int(np.prod(self._shape) + np.prod(self._shape_grid))
+        if c == VoxelOccupancyConfig():
+            self.name = "voxel-occupancy-v2"
         else:
-            digest = hashlib.sha1(json.dumps(asdict(self.config), sort_keys=True).encode()).hexdigest()[:8]
-            self.name = f"voxel-occupancy-v1-{digest}"
+            digest = hashlib.sha1(json.dumps(asdict(c), sort_keys=True).encode()).hexdigest()[:8]
+            self.name = f"voxel-occupancy-v2-{digest}"
 
     def encode(self, points_world: np.ndarray) -> np.ndarray:
         """(N, 3) world points -> (dim,) float32 unit vector. Raises InvalidPointCloud if none is in the box."""
         pts = pointcloud.validate_points(points_world, "points_world").astype(np.float64)
-        g = (pts - self._lo) / self._cell - 0.5  # continuous cell coordinates (cell centres at integers)
-        inside = np.all((g > -1.0) & (g < self._shape), axis=1)
-        if not inside.any():
+        pose = _soft_occupancy(pts, self._lo, self._cell, self._shape, self.config.sigma_cells)
+        if not pose.any():
             raise InvalidPointCloud(
                 f"no point lies in the encoder box lo={self.config.lo} hi={self.config.hi}; the object is "
                 "outside the task space (or the points are not in the world frame)"
             )
-        g = g[inside]
-        base = np.floor(g).astype(np.int64)
-        frac = g - base
-        nx, ny, nz = self._shape
-        idx = base[None] + _CORNERS[:, None, :]  # (8, N, 3)
-        w = np.prod(np.where(_CORNERS[:, None, :] == 1, frac[None], 1.0 - frac[None]), axis=2)  # (8, N)
-        ok = np.all((idx >= 0) & (idx < self._shape), axis=2)
-        flat = (idx[..., 0] * ny + idx[..., 1]) * nz + idx[..., 2]
-        grid = np.bincount(flat[ok], weights=w[ok], minlength=self.dim)
-        vol = grid.reshape(nx, ny, nz)
-        if self.config.sigma_cells > 0:
-            vol = gaussian_filter(vol, sigma=self.config.sigma_cells, mode="constant", truncate=2.5)
-        vec = np.sqrt(np.maximum(vol.ravel(), 0.0))
-        norm = float(np.sqrt(np.sum(vec * vec)))  # not BLAS: its thread start-up dominates here
-        if not norm > 0:
-            raise InvalidPointCloud("the object cloud produced an all-zero occupancy grid; check the input")
-        return (vec / norm).astype(np.float32)
+        centre = pts.mean(axis=0) - self.config.shape_half_extent
+        shape = _soft_occupancy(pts, centre, self._shape_cell, self._shape_grid, self.config.shape_sigma_cells)
+        w = self.config.shape_weight
+        return np.concatenate([np.sqrt(1 - w) * pose, np.sqrt(w) * shape]).astype(np.float32)
 
 
 #: Encoders by name (learned encoders register themselves where they are defined).
-ENCODERS: dict[str, type] = {"voxel-occupancy-v1": VoxelOccupancyEncoder}
+ENCODERS: dict[str, type] = {"voxel-occupancy-v2": VoxelOccupancyEncoder}
