@@ -90,6 +90,7 @@ def _add_environment(spec: mujoco.MjSpec, config: SceneConfig) -> None:
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.impratio = 10.0
     spec.visual.quality.shadowsize = 0  # no shadow maps: RGB ~11 ms instead of ~50 ms on CPU
+    spec.visual.quality.offsamples = 0  # no MSAA: halves CPU render time; crisp depth and ids
     spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
     spec.visual.headlight.diffuse = [0.45, 0.45, 0.45]
     spec.visual.headlight.specular = [0.0, 0.0, 0.0]
