@@ -18,11 +18,10 @@ from mt3.errors import ConfigError, SimError
 from mt3.geometry import se3
 from mt3.sim.objects import CATEGORIES, ObjectInstance, make_distractor, make_instance
 from mt3.sim.scene import TABLE_HEIGHT, TASK_SPACE_XY_HI, TASK_SPACE_XY_LO, SceneObject
-from mt3.sim.skills import SKILLS, MicroSkill, SkillContext, get_skill, topdown
+from mt3.sim.skills import SKILLS, MicroSkill, SkillContext, get_skill
 
 SPLITS = ("seen", "unseen", "all")
 PARK_POSE = se3.make_4dof(0.2, 0.6, TABLE_HEIGHT + 0.6, 0.0)   # secondary objects before the grasp
-CARRY_TCP = (0.55, 0.0, TABLE_HEIGHT + 0.32)                   # where a held object is grasped at reset
 REACH_SLACK = 0.03        # m the scripted EE keyframes may leave the task space by
 CLEARANCE = 0.012         # m between footprints
 TARGET_MARGIN = 0.04      # m of free table kept around the target for the gripper
@@ -262,9 +261,9 @@ def teleport_arm(world: Any, robot: Any, T_world_ee: np.ndarray, carry: str | No
 
 
 def grasp_secondary(world: Any, robot: Any, task: Task) -> None:
-    """Put the secondary object between the open fingers at CARRY_TCP and close the gripper on it."""
+    """Put the secondary object between the open fingers at the home pose (out of the head
+    camera's view) and close the gripper on it."""
     label = task.secondary.category
-    teleport_arm(world, robot, topdown(CARRY_TCP, 0.0))
     T_obj_ee = task.skill.secondary_grasp(task.secondary.params)
     T_world_obj = world.T_world_ee @ se3.inverse(T_obj_ee)
     world.set_gripper(1.0)
