@@ -192,6 +192,7 @@ class TaskSuite:
                 sec = make_instance(skill.secondary, i, c.seed) if skill.secondary else None
                 self.tasks.append(Task(skill, inst, sec, c.yaw_range_deg, c.distractors))
         self._by_id = {t.id: t for t in self.tasks}
+        self._index = {t.id: i for i, t in enumerate(self.tasks)}
 
     def __len__(self) -> int:
         return len(self.tasks)
@@ -214,7 +215,7 @@ class TaskSuite:
 
     def scene_rng(self, task: Task, episode: int) -> np.random.Generator:
         """The generator for scene `episode` of a task (independent streams per task)."""
-        return np.random.default_rng([self.config.seed, self.tasks.index(task), int(episode)])
+        return np.random.default_rng([self.config.seed, self._index[task.id], int(episode)])
 
 
 @dataclass
