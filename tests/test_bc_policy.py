@@ -15,7 +15,7 @@ from mt3.geometry import se3
 from mt3.policies.base import Action
 from mt3.policies.bc.config import BCConfig
 from mt3.policies.bc.policy import BCPhase, RolloutConfig, make_bc_bc
-from mt3.policies.bc.train import build_dataset, train, train_policy
+from mt3.policies.bc.train import build_dataset, train, train_methods, train_policy
 from mt3.policies.registry import make_policy
 from mt3.robot.protocol import MotionReport, Observation
 
@@ -93,7 +93,7 @@ def embedder():
 @pytest.fixture(scope="module")
 def trained(store, embedder, tmp_path_factory):
     root = tmp_path_factory.mktemp("bc")
-    return {m: train(m, store, root / m, BCConfig(**TINY), embedder=embedder, progress=False) for m in BC_METHODS}
+    return train_methods(BC_METHODS, store, root, BCConfig(**TINY), embedder=embedder, progress=False)
 
 
 def _start_pose(demo) -> np.ndarray:
@@ -114,14 +114,19 @@ def _actions(policy, demo, n: int = 6) -> list[Action]:
 
 
 def test_train_writes_checkpoints_and_logs(trained):
+    import json
+
+    root = trained["mtact"].parent
+    for phase in ("full", "alignment", "interaction"):  # three trainings serve all four methods
+        assert (root / "policies" / f"{phase}.pt").is_file() and (root / "policies" / phase / "last.pt").is_file()
+        rows = (root / "policies" / phase / "loss.csv").read_text().splitlines()
+        assert rows[0].startswith("step,total") and len(rows) == 1 + TINY["steps"] // TINY["log_every"]
+    roles = {"mtact": {"policy": "full"}, "bc-bc": {"alignment": "alignment", "interaction": "interaction"},
+             "bc-ret": {"alignment": "alignment"}, "ret-bc": {"interaction": "interaction"}}
     for method, out in trained.items():
-        info = (out / "method.json").read_text()
-        assert method in info and "pick up mug" in info
-        for role in {"mtact": ["policy"], "bc-bc": ["alignment", "interaction"], "bc-ret": ["alignment"],
-                     "ret-bc": ["interaction"]}[method]:
-            assert (out / f"{role}.pt").is_file() and (out / role / "last.pt").is_file()
-            rows = (out / role / "loss.csv").read_text().splitlines()
-            assert rows[0].startswith("step,total") and len(rows) == 1 + TINY["steps"] // TINY["log_every"]
+        info = json.loads((out / "method.json").read_text())
+        assert info["method"] == method and info["skills"] == {"pick up mug": "mug", "press button": "button"}
+        assert info["policies"] == {role: f"../policies/{phase}.pt" for role, phase in roles[method].items()}
 
 
 @pytest.mark.parametrize("method", BC_METHODS)
@@ -157,22 +162,23 @@ def test_resume_continues_from_last_checkpoint(store, embedder, tmp_path):
 
     cfg = BCConfig(**{**TINY, "steps": 6})
     out = train("ret-bc", store, tmp_path / "m", cfg, embedder=embedder, progress=False)
-    state = out / "interaction" / "last.pt"
+    assert out == tmp_path / "m" / "ret-bc"
+    state = tmp_path / "m" / "policies" / "interaction" / "last.pt"
     shutil.copy(state, tmp_path / "step6.pt")
     assert torch.load(state, weights_only=True)["step"] == 6
-    train("ret-bc", store, out, cfg.replace(steps=10), embedder=embedder, progress=False, resume=True)
-    log = out / "interaction" / "loss.csv"
+    train("ret-bc", store, tmp_path / "m", cfg.replace(steps=10), embedder=embedder, progress=False, resume=True)
+    log = state.parent / "loss.csv"
     assert [r.split(",")[0] for r in log.read_text().splitlines()[1:]] == ["4", "6", "8", "10"]
-    weights_10 = torch.load(out / "interaction.pt", weights_only=True)["state_dict"]
+    weights_10 = torch.load(state.parent.with_suffix(".pt"), weights_only=True)["state_dict"]
     # a run that died after its step-6 checkpoint: resuming drops the later log rows and redoes them
     shutil.copy(tmp_path / "step6.pt", state)
-    train("ret-bc", store, out, cfg.replace(steps=10), embedder=embedder, progress=False, resume=True)
+    train("ret-bc", store, tmp_path / "m", cfg.replace(steps=10), embedder=embedder, progress=False, resume=True)
     assert [r.split(",")[0] for r in log.read_text().splitlines()[1:]] == ["4", "6", "8", "10"]
-    again = torch.load(out / "interaction.pt", weights_only=True)["state_dict"]
+    again = torch.load(state.parent.with_suffix(".pt"), weights_only=True)["state_dict"]
     for name, value in weights_10.items():  # the RNG state is restored too: the same result
         torch.testing.assert_close(again[name], value)
     with pytest.raises(ModelError, match="another BC config"):  # resuming needs the same recipe
-        train("ret-bc", store, out, cfg.replace(lr=1e-2), embedder=embedder, progress=False)
+        train("ret-bc", store, tmp_path / "m", cfg.replace(lr=1e-2), embedder=embedder, progress=False)
 
 
 def test_factories_need_a_matching_checkpoint(store, trained, embedder):

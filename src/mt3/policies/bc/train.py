@@ -1,10 +1,11 @@
 """Training loop for the BC baselines: `train(method, store, out, config)`.
 
-Layout of `out` (a method checkpoint directory, what the factories' `checkpoint=` takes):
-  method.json           {"method", "policies": {role: "<role>.pt"}, "skills": {skill: object_name}, ...}
-  <role>.pt             final weights (BCModel checkpoint), role in alignment | interaction | policy
-  <role>/last.pt        training state for resuming (weights, optimiser, step, RNG)
-  <role>/loss.csv       one row per `log_every` steps
+Layout of a training root (`train_methods` trains each distinct policy once for several methods):
+  policies/<phase>.pt       final weights (BCModel checkpoint), phase in alignment | interaction | full
+  policies/<phase>/last.pt  training state for resuming (weights, optimiser, step, RNG)
+  policies/<phase>/loss.csv one row per `log_every` steps
+  <method>/method.json      {"method", "policies": {role: "../policies/<phase>.pt"}, "skills", ...}:
+                            the method directory the factories' `checkpoint=` takes
 Picks CUDA when available. Resumes from `<role>/last.pt` when present (same config required).
 """
 from __future__ import annotations
@@ -170,44 +171,64 @@ def _load_state(path: Path, model: BCModel, optim: torch.optim.Optimizer, rng: n
     return int(payload["step"])
 
 
-def train(method: str, store: Any, out: str | Path, config: BCConfig | None = None, *,
-          demo_ids: Sequence[str] | None = None, embedder: Any = None, resume: bool = True,
-          device: str | torch.device | None = None, progress: bool = True) -> Path:
-    """Train every BC policy of `method` (mtact | bc-bc | bc-ret | ret-bc) on the store's demos.
+def _skill_info(sources: Sequence[DemoSource]) -> tuple[dict[str, str], dict[str, list[str]]]:
+    """{skill: object noun} and {skill: [descriptions]} of the training demos."""
+    skills = {s.skill: s.object_name for s in sources}
+    descriptions: dict[str, list[str]] = {}
+    for s in sources:
+        if s.description not in descriptions.setdefault(s.skill, []):
+            descriptions[s.skill].append(s.description)
+    return skills, descriptions
 
-    config: the shared recipe (its `phase` is set per policy). Returns the method directory `out`,
-    which `make_policy(method, store, checkpoint=out)` loads.
+
+def train_methods(methods: Sequence[str], store: Any, root: str | Path, config: BCConfig | None = None, *,
+                  demo_ids: Sequence[str] | None = None, embedder: Any = None, resume: bool = True,
+                  device: str | torch.device | None = None, progress: bool = True) -> dict[str, Path]:
+    """Train the BC methods `methods` on the store's demos, each distinct policy once.
+
+    BC-BC and BC-Ret share one alignment policy, BC-BC and Ret-BC one interaction policy (same data,
+    same recipe), so all four methods cost three trainings. Layout: `root/policies/<phase>.pt` (+ its
+    `<phase>/` training state and loss log) and one method directory `root/<method>/method.json`
+    per method, which is what `make_policy(method, store, checkpoint=root/<method>)` loads.
+    `config`: the shared recipe (its `phase` is set per policy). Returns {method: method directory}.
     """
-    if method not in METHOD_PHASES:
-        raise ConfigError(f"unknown BC method {method!r}; choose one of {', '.join(METHOD_PHASES)}")
+    unknown = [m for m in methods if m not in METHOD_PHASES]
+    if unknown:
+        raise ConfigError(f"unknown BC method(s) {unknown}; choose from {', '.join(METHOD_PHASES)}")
     base = config or BCConfig()
     if embedder is None:
         from mt3.retrieval.text_embedding import TextEmbedder
 
         embedder = TextEmbedder()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    root = Path(root)
     sources = load_sources(store, demo_ids, base.cloud_voxel_m)
-    skills = {s.skill: s.object_name for s in sources}
-    descriptions: dict[str, list[str]] = {}
-    for s in sources:
-        descriptions.setdefault(s.skill, [])
-        if s.description not in descriptions[s.skill]:
-            descriptions[s.skill].append(s.description)
+    skills, descriptions = _skill_info(sources)
     dev = torch.device(device) if device is not None else default_device()
-    policies: dict[str, str] = {}
-    for role, phase in METHOD_PHASES[method].items():
+    phases = list(dict.fromkeys(p for m in methods for p in METHOD_PHASES[m].values()))
+    for phase in phases:
         cfg = base.replace(phase=phase)
-        meta = {"method": method, "role": role, "n_demos": len(sources), "skills": skills}
+        meta = {"phase": phase, "n_demos": len(sources), "skills": skills}
         dataset = build_dataset(sources, cfg, embedder, cfg.seed)
-        model = train_policy(dataset, out / role, device=dev, resume=resume, progress=progress, metadata=meta,
-                             label=f"{method}:{role} ({len(dataset)} samples)")
-        model.save(out / f"{role}.pt", metadata={**meta, "n_samples": len(dataset)})
-        policies[role] = f"{role}.pt"
-    info = {"method": method, "policies": policies, "skills": skills, "descriptions": descriptions,
-            "n_demos": len(sources), "config": base.to_dict()}
-    (out / METHOD_FILE).write_text(json.dumps(info, indent=2))
+        model = train_policy(dataset, root / "policies" / phase, device=dev, resume=resume, progress=progress,
+                             metadata=meta, label=f"{phase} ({len(dataset)} samples)")
+        model.save(root / "policies" / f"{phase}.pt", metadata={**meta, "n_samples": len(dataset)})
+    out: dict[str, Path] = {}
+    for method in methods:
+        method_dir = root / method
+        method_dir.mkdir(parents=True, exist_ok=True)
+        info = {"method": method,
+                "policies": {role: f"../policies/{phase}.pt" for role, phase in METHOD_PHASES[method].items()},
+                "skills": skills, "descriptions": descriptions, "n_demos": len(sources), "config": base.to_dict()}
+        (method_dir / METHOD_FILE).write_text(json.dumps(info, indent=2))
+        out[method] = method_dir
     return out
+
+
+def train(method: str, store: Any, out: str | Path, config: BCConfig | None = None, **options: Any) -> Path:
+    """Train every BC policy of `method` (mtact | bc-bc | bc-ret | ret-bc) under `out`; returns the
+    method directory `out/<method>` that `make_policy(method, store, checkpoint=...)` loads.
+    Options as `train_methods` (demo_ids, embedder, resume, device, progress)."""
+    return train_methods([method], store, out, config, **options)[method]
 
 
 def read_method_dir(path: str | Path, method: str) -> dict[str, Any]:
