@@ -203,3 +203,18 @@ def test_ik_solve_round_trips_through_forward_kinematics(setup):
         assert np.linalg.norm(robot.ik.fk(sols[0])[:3, 3] - T[:3, 3]) < 1e-3
     with pytest.raises(IKFailed, match="out of reach"):
         robot.ik.solve(top_down(1.8, 0.0, 0.0), robot.world.home_qpos)
+
+
+def test_a_contact_at_the_start_does_not_license_going_through_it(setup):
+    world, robot = setup
+    world.reset()
+    x, y = 0.70, 0.20
+    robot.plan_to(top_down(x, y, TABLE_HEIGHT + 0.05))
+    for k in range(20):  # press the open fingertips onto the table
+        robot.servo(top_down(x, y, TABLE_HEIGHT + 0.05 - 0.05 * (k + 1) / 20))
+    assert world.gripper_contacts("table")
+    q0 = world.arm_qpos()
+    with pytest.raises(PlanningFailed, match="collision"):
+        robot.plan_to(top_down(x - 0.1, y, TABLE_HEIGHT + 0.002))  # fingertips 1 cm deep
+    np.testing.assert_array_equal(world.arm_qpos(), q0)
+    robot.plan_to(top_down(x - 0.1, y, TABLE_HEIGHT + 0.10))  # lifting off is fine

@@ -20,6 +20,8 @@ from mt3.sim.world import SimWorld
 TCP_SITE = f"{assets.GRIPPER_PREFIX}tcp"
 #: Contacts shallower than this (m) do not count as collisions when planning.
 PENETRATION_TOL = 1e-4
+#: A contact present at the start of a plan may deepen by at most this much (m) along the path.
+ALLOWED_EXTRA_DEPTH = 0.003
 
 
 @functools.lru_cache(maxsize=1)
@@ -100,21 +102,24 @@ class SimRobot:
         return self.world.capture()
 
     # ------------------------------------------------------------------ planning
-    def _contact_pairs(self, data: mujoco.MjData) -> set[tuple[int, int]]:
-        """Penetrating geom pairs involving the robot (gripper-internal pairs ignored)."""
+    def _contact_pairs(self, data: mujoco.MjData) -> dict[tuple[int, int], float]:
+        """{(geom_a, geom_b): deepest penetration distance (< 0)} over penetrating pairs that
+        involve the robot (gripper-internal pairs ignored)."""
         n = data.ncon
         if n == 0:
-            return set()
+            return {}
         geom = data.contact.geom[:n]
         dist = data.contact.dist[:n]
         robot, grip = self._robot_geom[geom], self._gripper_geom[geom]
         keep = (dist < -PENETRATION_TOL) & robot.any(axis=1) & ~grip.all(axis=1)
         if not keep.any():
-            return set()
-        pairs = np.sort(geom[keep], axis=1)
-        return set(map(tuple, pairs.tolist()))
+            return {}
+        pairs: dict[tuple[int, int], float] = {}
+        for (a, b), d in zip(np.sort(geom[keep], axis=1).tolist(), dist[keep].tolist()):
+            pairs[(a, b)] = min(d, pairs.get((a, b), 0.0))
+        return pairs
 
-    def _collisions_at(self, q: np.ndarray) -> set[tuple[int, int]]:
+    def _collisions_at(self, q: np.ndarray) -> dict[tuple[int, int], float]:
         m, d = self._plan_model, self._scratch
         d.qpos[self.world.arm_qpos_adr] = q
         mujoco.mj_kinematics(m, d)
@@ -152,8 +157,9 @@ class SimRobot:
             self._gripper_geom = self._gripper_geom | geoms
 
     def validity_checker(self) -> ValidityFn:
-        """is_valid(q (7,)) for the current world state. Held objects move with the gripper;
-        contacts already present at the start are allowed (e.g. the resting posture)."""
+        """is_valid(q (7,)) for the current world state. Held objects move with the gripper.
+        Contacts already present at the start (a finger resting on a handle) stay allowed as
+        long as they get no deeper than at the start plus ALLOWED_EXTRA_DEPTH."""
         d = self._scratch
         self._plan_model.body_pos[:] = self.world.model.body_pos  # welded objects may have moved
         self._plan_model.body_quat[:] = self.world.model.body_quat
@@ -163,7 +169,11 @@ class SimRobot:
         allowed = self._collisions_at(self.world.arm_qpos())
 
         def is_valid(q: np.ndarray) -> bool:
-            return not (self._collisions_at(q) - allowed)
+            for pair, depth in self._collisions_at(q).items():
+                start = allowed.get(pair)
+                if start is None or depth < start - ALLOWED_EXTRA_DEPTH:
+                    return False
+            return True
 
         return is_valid
 
