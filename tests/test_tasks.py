@@ -117,3 +117,11 @@ def test_episode_sets_initial_joints_and_reports_ground_truth():
     ep.world.data.joint("drawer/slide").qpos[0] = 0.0
     ep.world.forward()
     assert ep.success()
+
+
+def test_scene_streams_do_not_depend_on_the_skill_filter():
+    full = TaskSuite(SuiteConfig(seed=4))
+    only = TaskSuite(SuiteConfig(seed=4, skills=("press button",)))
+    t = only[2]
+    assert _scene_summary(t.make_scene(only.scene_rng(t, 3))) == \
+        _scene_summary(full[t.id].make_scene(full.scene_rng(full[t.id], 3)))

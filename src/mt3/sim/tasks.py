@@ -9,6 +9,7 @@ two-object skills) puts the secondary object in the closed gripper.
 """
 from __future__ import annotations
 
+import zlib
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -192,7 +193,6 @@ class TaskSuite:
                 sec = make_instance(skill.secondary, i, c.seed) if skill.secondary else None
                 self.tasks.append(Task(skill, inst, sec, c.yaw_range_deg, c.distractors))
         self._by_id = {t.id: t for t in self.tasks}
-        self._index = {t.id: i for i, t in enumerate(self.tasks)}
 
     def __len__(self) -> int:
         return len(self.tasks)
@@ -214,8 +214,9 @@ class TaskSuite:
         return list(dict.fromkeys(t.skill.name for t in self.tasks))
 
     def scene_rng(self, task: Task, episode: int) -> np.random.Generator:
-        """The generator for scene `episode` of a task (independent streams per task)."""
-        return np.random.default_rng([self.config.seed, self._index[task.id], int(episode)])
+        """The generator for scene `episode` of a task: depends on (suite seed, task id, episode)
+        only, so a task gets the same scenes in any suite (skill filter, split) with that seed."""
+        return np.random.default_rng([self.config.seed, zlib.crc32(task.id.encode()), int(episode)])
 
 
 @dataclass
