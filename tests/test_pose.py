@@ -188,3 +188,24 @@ def test_raycast_depth_of_a_plane():
     pts = pc.depth_to_points_world(raycast.raycast_depth([plane], K, T, H, W), K, T)
     assert len(pts) == H * W
     np.testing.assert_allclose(pts[:, 2], -0.1, atol=1e-4)  # every ray hits the top face at z = -0.1
+
+
+def test_diverging_gicp_falls_back_to_the_search_candidate(monkeypatch):
+    """Open3D GICP can slide along planar faces and diverge; the estimate must not follow it."""
+    from mt3.geometry import registration
+    from mt3.geometry.registration import RegistrationResult
+    from mt3.perception import pose as pose_module
+
+    rng = np.random.default_rng(5)
+    demo = rng.uniform([0.5, -0.05, -0.1], [0.6, 0.05, -0.05], size=(600, 3)).astype(np.float32)
+    T_true = se3.make_4dof(0.03, -0.02, 0.0, np.radians(10))
+    live = se3.apply(T_true, demo)
+
+    def diverged(*args, **kwargs):
+        return RegistrationResult(se3.make_4dof(0.5, -1.0, 0.0, 0.3), 0.0, 0.0)
+
+    monkeypatch.setattr(pose_module.registration, "gicp", diverged)
+    est = pose_module.RegistrationPoseEstimator(pose_module.RegistrationConfig(yaw_range_deg=45))
+    result = est.estimate(demo, live)
+    assert se3.translation_distance(result.T_delta, T_true) < 0.01
+    assert registration.symmetric_overlap(demo, live, result.T_delta, 0.01)[0] > 0.9

@@ -101,7 +101,8 @@ class RegistrationConfig:
         return asdict(self)
 
 
-_MAX_FIELD_CELLS = 100_000  # the coarse distance field coarsens beyond this (large objects)
+_MAX_FIELD_CELLS = 100_000
+DIVERGED_OVERLAP_LOSS = 0.1  # a GICP refinement losing this much overlap has diverged  # the coarse distance field coarsens beyond this (large objects)
 
 
 def _yaw_procrustes(src: np.ndarray, dst: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -258,6 +259,11 @@ class RegistrationPoseEstimator:
             if cfg.dof == "4dof":
                 T = se3.project_4dof(T, center)
             score = self._weighted_overlap(T, src, tgt, w_src, w_tgt, trees)
+            # GICP can slide off along planar faces (degenerate covariances) and diverge: keep the
+            # search's own candidate when the refinement clearly lost overlap.
+            init_score = self._weighted_overlap(init, src, tgt, w_src, w_tgt, trees)
+            if score < init_score - DIVERGED_OVERLAP_LOSS:
+                score, T = init_score, init
             if best is None or score > best[0]:
                 best = (score, T)
         T_delta = best[1]
