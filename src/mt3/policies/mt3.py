@@ -4,7 +4,7 @@ from __future__ import annotations
 from typing import Any
 
 from mt3.policies.base import PhasedPolicy
-from mt3.policies.retrieval_phases import ReplayInteraction, RetrievalAlignment, _DemoCache
+from mt3.policies.retrieval_phases import ReplayInteraction, RetrievalAlignment, DemoCache
 from mt3.retrieval.hierarchical import HierarchicalRetriever
 
 
@@ -21,7 +21,7 @@ def make_mt3_policy(store: Any, *, checkpoint: Any = None, encoder: Any = None, 
     from mt3.api import default_components
 
     defaults = default_components(encoder=encoder, estimator=estimator, segmenter=segmenter)
-    demos = _DemoCache(store)
+    demos = DemoCache(store)
     retriever = HierarchicalRetriever(store, defaults["encoder"], **matcher_options)
     alignment = RetrievalAlignment(store, segmenter=defaults["segmenter"], encoder=defaults["encoder"],
                                    estimator=defaults["estimator"], retriever=retriever, k=k, demos=demos)

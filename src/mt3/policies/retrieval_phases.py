@@ -21,7 +21,7 @@ from mt3.retrieval.hierarchical import HierarchicalRetriever
 from mt3.robot.protocol import Observation
 
 
-class _DemoCache:
+class DemoCache:
     """Keeps the last few demos read from the store (both phases read the same one per episode)."""
 
     def __init__(self, store: Any, size: int = 4):
@@ -44,14 +44,14 @@ class RetrievalStep:
     """
 
     def __init__(self, store: Any, *, segmenter: Any, encoder: Any, retriever: HierarchicalRetriever | None = None,
-                 k: int = 5, voxel_size: float | None = None, demos: _DemoCache | None = None):
+                 k: int = 5, voxel_size: float | None = None, demos: DemoCache | None = None):
         self.store = store
         self.segmenter = segmenter
         self.encoder = encoder
         self.retriever = retriever or HierarchicalRetriever(store, encoder)
         self.k = int(k)
         self.voxel_size = float(voxel_size if voxel_size is not None else getattr(store, "voxel_size", 0.005))
-        self.demos = demos or _DemoCache(store)
+        self.demos = demos or DemoCache(store)
 
     def run(self, observation: Observation, command: str, plan: Plan) -> Demo:
         """Retrieve the demo for `command` in this scene; raises UnknownSkillError, SegmentationFailed, RetrievalFailed."""
@@ -94,7 +94,7 @@ class RetrievalAlignment:
 
     def __init__(self, store: Any, *, segmenter: Any, encoder: Any, estimator: Any,
                  retriever: HierarchicalRetriever | None = None, k: int = 5, voxel_size: float | None = None,
-                 demos: _DemoCache | None = None):
+                 demos: DemoCache | None = None):
         self.retrieval = RetrievalStep(store, segmenter=segmenter, encoder=encoder, retriever=retriever, k=k,
                                        voxel_size=voxel_size, demos=demos)
         self.estimator = estimator
@@ -105,7 +105,9 @@ class RetrievalAlignment:
         t0 = time.perf_counter()
         demo = self.retrieval.run(observation, command, plan)
         t = time.perf_counter()
-        points_demo = self.retrieval.store.points(plan.demo_id)
+        points_demo = self.retrieval.store.points(plan.demo_id)  # the stored object cloud, world frame
+        plan.timings["retrieve"] += time.perf_counter() - t
+        t = time.perf_counter()
         center = demo.T_world_ee[0, :3, 3].copy()
         estimate = self.estimator.estimate(points_demo, plan.points_live_world, rotation_center=center)
         plan.timings["pose"] = time.perf_counter() - t
@@ -131,7 +133,7 @@ class ReplayInteraction:
     so that one `act` is one control period (None: replay one demo sample per step).
     """
 
-    def __init__(self, store: Any, *, retrieval: RetrievalStep | None = None, demos: _DemoCache | None = None,
+    def __init__(self, store: Any, *, retrieval: RetrievalStep | None = None, demos: DemoCache | None = None,
                  control_hz: float | None = None):
         if control_hz is not None and not control_hz > 0:
             from mt3.errors import ConfigError
@@ -140,7 +142,7 @@ class ReplayInteraction:
         self.control_hz = control_hz
         self.store = store
         self.retrieval = retrieval
-        self.demos = demos or (retrieval.demos if retrieval is not None else _DemoCache(store))
+        self.demos = demos or (retrieval.demos if retrieval is not None else DemoCache(store))
         self._targets = np.zeros((0, 4, 4))
         self._gripper = np.zeros(0)
         self._i = 0

@@ -6,12 +6,12 @@ pose, from a `GeometryEncoder`) has the highest cosine similarity to the live ob
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from mt3.errors import RetrievalFailed
+from mt3.errors import ConfigError, RetrievalFailed
 from mt3.retrieval.language import Match, SkillMatcher
 
 
@@ -26,7 +26,6 @@ class Retrieval:
     object_name: str
     embedding: np.ndarray
     match: Match | None = None
-    extras: dict[str, Any] = field(default_factory=dict)
 
 
 class HierarchicalRetriever:
@@ -80,7 +79,7 @@ class HierarchicalRetriever:
     def rank(self, skill: str, embedding: np.ndarray, k: int = 5) -> list[tuple[str, float]]:
         """Top-k (demo id, cosine) among the demos of `skill`, best first; RetrievalFailed if none."""
         if k < 1:
-            raise ValueError(f"k must be >= 1, got {k}")
+            raise ConfigError(f"k must be >= 1, got {k}")
         topk = [(str(i), float(s)) for i, s in self.store.search(np.asarray(embedding, np.float32), skill=skill, k=k)]
         if not topk:
             raise RetrievalFailed(
