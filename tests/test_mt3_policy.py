@@ -168,3 +168,19 @@ def test_end_to_end_in_simulation(tmp_path: Path) -> None:
     assert len(episodes) == 4 and {e["method"] for e in episodes} == {"mt3"}
     assert all(e["plan"] and e["plan"]["demo_id"] for e in episodes)
     assert sum(e["success"] for e in episodes) >= 3, [(e["task"], e["failure"], e["error"]) for e in episodes]
+
+
+def test_diverged_pose_estimate_is_a_registration_failure(store: DemoStore) -> None:
+    """An estimator whose result is not a finite transform must not move the robot."""
+    from mt3.errors import InvalidTransform
+
+    class DivergingEstimator:
+        def estimate(self, points_demo_world, points_live_world, rotation_center=None):
+            se3.project_4dof(np.full((4, 4), np.nan), rotation_center)  # raises InvalidTransform
+            raise AssertionError("unreachable")
+
+    with pytest.raises(InvalidTransform):
+        DivergingEstimator().estimate(None, None, np.zeros(3))
+    policy = make_mt3_policy(store, estimator=DivergingEstimator())
+    with pytest.raises(RegistrationFailed, match="invalid transform"):
+        policy.reset(_live(np.eye(4)), "pick up the box")

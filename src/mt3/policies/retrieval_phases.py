@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from mt3.data.demo import Demo
+from mt3.errors import ConfigError, InvalidTransform, RegistrationFailed, RetrievalFailed
 from mt3.policies.base import Action, Plan
 from mt3.policies.transfer import ee_frame_deltas, replay_targets, resample_trajectory, transfer_alignment
 from mt3.retrieval.hierarchical import HierarchicalRetriever
@@ -109,7 +110,11 @@ class RetrievalAlignment:
         plan.timings["retrieve"] += time.perf_counter() - t
         t = time.perf_counter()
         center = demo.T_world_ee[0, :3, 3].copy()
-        estimate = self.estimator.estimate(points_demo, plan.points_live_world, rotation_center=center)
+        try:
+            estimate = self.estimator.estimate(points_demo, plan.points_live_world, rotation_center=center)
+        except InvalidTransform as exc:  # a diverged estimate: never move the robot on it
+            raise RegistrationFailed(f"pose estimation produced an invalid transform ({exc}); not moving the robot",
+                                     fitness=0.0, inlier_rmse=float("inf")) from exc
         plan.timings["pose"] = time.perf_counter() - t
         plan.T_delta = np.asarray(estimate.T_delta, dtype=np.float64)
         plan.fitness, plan.inlier_rmse = float(estimate.fitness), float(estimate.inlier_rmse)
@@ -136,8 +141,6 @@ class ReplayInteraction:
     def __init__(self, store: Any, *, retrieval: RetrievalStep | None = None, demos: DemoCache | None = None,
                  control_hz: float | None = None):
         if control_hz is not None and not control_hz > 0:
-            from mt3.errors import ConfigError
-
             raise ConfigError(f"control_hz must be a positive rate in Hz, got {control_hz}")
         self.control_hz = control_hz
         self.store = store
@@ -153,8 +156,6 @@ class ReplayInteraction:
         elif self.retrieval is not None:
             demo = self.retrieval.run(observation, command, plan)
         else:
-            from mt3.errors import RetrievalFailed
-
             raise RetrievalFailed("ReplayInteraction needs plan.demo_id from a retrieval alignment phase, "
                                   "or a RetrievalStep to retrieve the demo itself")
         T_demo, gripper = demo.T_world_ee, np.asarray(demo.gripper, dtype=np.float64)
