@@ -68,7 +68,7 @@ class EncoderTrainConfig:
 @dataclass
 class PoseTrainConfig:
     model: PoseRegressorConfig = field(default_factory=PoseRegressorConfig)
-    train: TrainConfig = field(default_factory=lambda: TrainConfig(lr=5e-4, batch_size=16))
+    train: TrainConfig = field(default_factory=lambda: TrainConfig(lr=1e-3, batch_size=6))
 
 
 @dataclass

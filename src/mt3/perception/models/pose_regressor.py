@@ -1,8 +1,11 @@
 """4-DoF pose regressor: a pair network over demo and live clouds (shared PointNet++, fusion MLP).
 
-Each cloud is centred on its own centroid (world axes kept, so yaw stays observable). The net predicts
-the yaw of the live object relative to the demo object as bin logits plus a per-bin residual, and a
-translation residual ``r`` (m), so that ``p_live ≈ Rz(yaw) (p_demo - c_demo) + c_live + r``.
+Each cloud is centred on its own centroid (world axes kept, so yaw stays observable). The demo cloud
+is rotated about z to every yaw-bin centre; the shared PointNet++ encodes those copies and the live
+cloud, and the fusion MLP scores each (rotated demo, live) pair: a bin logit, a within-bin yaw
+residual and a translation residual ``r`` (m), so that ``p_live ≈ Rz(yaw) (p_demo - c_demo) + c_live + r``.
+Scoring rotated copies turns yaw regression into a learned shape comparison, which trains far faster
+on a CPU than regressing relative yaw from two global codes (that plateaued at chance here).
 """
 from __future__ import annotations
 
@@ -15,8 +18,13 @@ from torch import Tensor, nn
 
 from mt3.errors import ModelError
 from mt3.perception.models.checkpoint import SavableModel
-from mt3.perception.models.occupancy import small_backbone
 from mt3.perception.models.pointnet2 import PointNet2Config, PointNet2Encoder, mlp
+
+
+def pose_backbone() -> PointNet2Config:
+    """CPU-sized backbone of the shipped regressor (256 points: it encodes n_yaw_bins + 1 clouds per call)."""
+    return PointNet2Config(n_points=256, sa_npoints=(64, 16), sa_radii=(0.03, 0.08), sa_nsamples=(16, 16),
+                           sa_mlps=((32, 32, 64), (64, 96, 128)), global_dim=256)
 
 
 @dataclass
@@ -24,8 +32,8 @@ class PoseRegressorConfig:
     """``n_yaw_bins`` equal bins over [-pi, pi); ``fusion_widths`` of the pair MLP;
     ``translation_scale`` (m) divides translation residuals in the loss."""
 
-    backbone: PointNet2Config = field(default_factory=small_backbone)
-    n_yaw_bins: int = 24
+    backbone: PointNet2Config = field(default_factory=pose_backbone)
+    n_yaw_bins: int = 12
     fusion_widths: tuple[int, ...] = (256, 128)
     translation_scale: float = 0.02
 
@@ -44,8 +52,8 @@ class PoseRegressorConfig:
 
 @dataclass
 class PoseOutput:
-    """Raw outputs: ``yaw_logits`` (B, K), ``yaw_residual`` (B, K) in bin widths (-0.5..0.5),
-    ``translation`` (B, 3) residual r in metres; ``centroid_demo`` / ``centroid_live`` (B, 3) world."""
+    """Raw outputs per yaw bin: ``yaw_logits`` (B, K), ``yaw_residual`` (B, K) in bin widths (-0.5..0.5),
+    ``translation`` (B, K, 3) residual r in metres; ``centroid_demo`` / ``centroid_live`` (B, 3) world."""
 
     yaw_logits: Tensor
     yaw_residual: Tensor
@@ -71,21 +79,26 @@ class PoseRegressor(SavableModel):
         self.config = config
         self.backbone = PointNet2Encoder(config.backbone)
         g = config.backbone.global_dim
-        self.fusion = mlp((3 * g,) + config.fusion_widths)
-        k = config.n_yaw_bins
-        self.out = nn.Linear(config.fusion_widths[-1], 2 * k + 3)
+        self.fusion = mlp((4 * g,) + config.fusion_widths)
+        self.out = nn.Linear(config.fusion_widths[-1], 5)  # logit, yaw residual, translation (3)
 
     def forward(self, demo: Tensor, live: Tensor) -> PoseOutput:
-        if demo.shape != live.shape:
+        if demo.shape != live.shape or demo.ndim != 3:
             raise ModelError(f"PoseRegressor needs demo and live clouds of equal shape (B, N, 3), got "
                              f"{tuple(demo.shape)} and {tuple(live.shape)}; resample both to n_points")
-        c_demo, c_live = demo.mean(1), live.mean(1)
-        both = torch.cat([demo - c_demo.unsqueeze(1), live - c_live.unsqueeze(1)], dim=0)
-        g_demo, g_live = self.backbone(both).global_feat.chunk(2, dim=0)
-        h = self.out(self.fusion(torch.cat([g_demo, g_live, g_live - g_demo], dim=-1)))
+        b, n, _ = demo.shape
         k = self.config.n_yaw_bins
-        return PoseOutput(yaw_logits=h[:, :k], yaw_residual=0.5 * torch.tanh(h[:, k:2 * k]),
-                          translation=h[:, 2 * k:] * self.config.translation_scale,
+        c_demo, c_live = demo.mean(1), live.mean(1)
+        yaw = self.bin_centres(demo.device).to(demo.dtype)
+        R = torch.zeros(k, 3, 3, dtype=demo.dtype, device=demo.device)
+        R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = yaw.cos(), -yaw.sin(), yaw.sin(), yaw.cos(), 1.0
+        rotated = torch.einsum("kij,bnj->bkni", R, demo - c_demo.unsqueeze(1)).reshape(b * k, n, 3)
+        feats = self.backbone(torch.cat([rotated, live - c_live.unsqueeze(1)], dim=0)).global_feat
+        g_demo = feats[: b * k].reshape(b, k, -1)
+        g_live = feats[b * k:].unsqueeze(1).expand_as(g_demo)
+        h = self.out(self.fusion(torch.cat([g_demo, g_live, g_demo * g_live, (g_demo - g_live).abs()], dim=-1)))
+        return PoseOutput(yaw_logits=h[..., 0], yaw_residual=0.5 * torch.tanh(h[..., 1]),
+                          translation=h[..., 2:] * self.config.translation_scale,
                           centroid_demo=c_demo, centroid_live=c_live)
 
     def bin_centres(self, device: torch.device | None = None) -> Tensor:
@@ -100,12 +113,13 @@ class PoseRegressor(SavableModel):
         top_p, top_i = probs.topk(min(k, self.config.n_yaw_bins), dim=-1)
         res = torch.gather(out.yaw_residual, 1, top_i)
         yaw = wrap_angle(self.bin_centres(demo.device)[top_i] + res * self.config.bin_width).double()
-        return compose_delta(yaw, out.centroid_demo.double(), out.centroid_live.double(),
-                             out.translation.double()), top_p
+        r = torch.gather(out.translation, 1, top_i.unsqueeze(-1).expand(-1, -1, 3))
+        return compose_delta(yaw, out.centroid_demo.double(), out.centroid_live.double(), r.double()), top_p
 
 
 def compose_delta(yaw: Tensor, c_demo: Tensor, c_live: Tensor, r: Tensor) -> Tensor:
-    """yaw (B, k), centroids / residual (B, 3) -> T (B, k, 4, 4) with p_live = Rz (p - c_demo) + c_live + r."""
+    """yaw (B, k), centroids (B, 3), residual (B, 3) or (B, k, 3) -> T (B, k, 4, 4) with
+    p_live = Rz (p - c_demo) + c_live + r."""
     b, k = yaw.shape
     T = torch.zeros(b, k, 4, 4, dtype=yaw.dtype, device=yaw.device)
     c, s = yaw.cos(), yaw.sin()
@@ -113,7 +127,8 @@ def compose_delta(yaw: Tensor, c_demo: Tensor, c_live: Tensor, r: Tensor) -> Ten
     T[..., 2, 2] = 1.0
     T[..., 3, 3] = 1.0
     rot_c = torch.einsum("bkij,bj->bki", T[..., :3, :3], c_demo)
-    T[..., :3, 3] = (c_live + r).unsqueeze(1) - rot_c
+    r = r.unsqueeze(1) if r.ndim == 2 else r
+    T[..., :3, 3] = c_live.unsqueeze(1) + r - rot_c
     return T
 
 
@@ -126,13 +141,14 @@ def pose_targets(config: PoseRegressorConfig, yaw: Tensor) -> tuple[Tensor, Tens
 
 def pose_loss(config: PoseRegressorConfig, out: PoseOutput, yaw: Tensor, translation: Tensor) -> dict[str, Tensor]:
     """Losses for true relative ``yaw`` (B,) and translation residual r (B, 3) m: yaw bin cross entropy,
-    smooth-L1 yaw residual on the true bin, smooth-L1 translation (in units of translation_scale)."""
+    smooth-L1 yaw residual and translation (in units of translation_scale), both on the true bin."""
     idx, res = pose_targets(config, yaw)
     ce = F.cross_entropy(out.yaw_logits, idx)
     pred_res = torch.gather(out.yaw_residual, 1, idx.unsqueeze(1)).squeeze(1)
     res_loss = F.smooth_l1_loss(pred_res, res.to(pred_res.dtype), beta=0.1)
-    t_loss = F.smooth_l1_loss(out.translation / config.translation_scale,
-                              translation.to(out.translation.dtype) / config.translation_scale)
+    pred_t = torch.gather(out.translation, 1, idx.view(-1, 1, 1).expand(-1, 1, 3)).squeeze(1)
+    t_loss = F.smooth_l1_loss(pred_t / config.translation_scale,
+                              translation.to(pred_t.dtype) / config.translation_scale)
     return {"loss": ce + res_loss + t_loss, "yaw_ce": ce, "yaw_residual": res_loss, "translation": t_loss}
 
 
