@@ -1,0 +1,21 @@
+"""End to end: scripted demos -> MT3 taught from one demo per task -> rollouts on fresh scenes -> report."""
+import json
+
+from mt3.eval.runner import BenchConfig, run_bench
+
+
+def test_mt3_learns_two_skills_from_one_demo_each(tmp_path):
+    config = BenchConfig(name="e2e", skills=("open drawer", "pick up mug"), n_instances=1, rollouts=2,
+                         out=str(tmp_path), seed=0)
+    run_dir = run_bench(config)
+    results = json.loads((run_dir / "results.json").read_text())
+    episodes = results["episodes"]
+    assert results["config"]["n_demos"] == 2
+    assert len(episodes) == 4 and {e["skill"] for e in episodes} == {"open drawer", "pick up mug"}
+    # Every rollout is a fresh scene: the object moved, so MT3 had to transfer the demo.
+    assert all(e["plan"]["T_delta"] is not None for e in episodes)
+    assert sum(e["success"] for e in episodes) >= 3, [(e["task"], e["failure"], e["error"]) for e in episodes]
+    for e in episodes:
+        assert e["attribution"]["same_skill"] is True
+    report = (run_dir / "report.md").read_text()
+    assert "| mt3 |" in report and (run_dir / "success_by_macro.png").exists()
