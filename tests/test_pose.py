@@ -190,8 +190,9 @@ def test_raycast_depth_of_a_plane():
     np.testing.assert_allclose(pts[:, 2], -0.1, atol=1e-4)  # every ray hits the top face at z = -0.1
 
 
-def test_diverging_gicp_falls_back_to_the_search_candidate(monkeypatch):
-    """Open3D GICP can slide along planar faces and diverge; the estimate must not follow it."""
+@pytest.mark.parametrize("bad", ["far", "nan"])
+def test_diverging_gicp_falls_back_to_the_search_candidate(monkeypatch, bad):
+    """Open3D GICP can slide along planar faces and diverge (or return NaN); the estimate must not follow it."""
     from mt3.geometry import registration
     from mt3.geometry.registration import RegistrationResult
     from mt3.perception import pose as pose_module
@@ -202,7 +203,8 @@ def test_diverging_gicp_falls_back_to_the_search_candidate(monkeypatch):
     live = se3.apply(T_true, demo)
 
     def diverged(*args, **kwargs):
-        return RegistrationResult(se3.make_4dof(0.5, -1.0, 0.0, 0.3), 0.0, 0.0)
+        T = se3.make_4dof(0.5, -1.0, 0.0, 0.3) if bad == "far" else np.full((4, 4), np.nan)
+        return RegistrationResult(T, 0.0, 0.0)
 
     monkeypatch.setattr(pose_module.registration, "gicp", diverged)
     est = pose_module.RegistrationPoseEstimator(pose_module.RegistrationConfig(yaw_range_deg=45))

@@ -256,12 +256,14 @@ class RegistrationPoseEstimator:
         for init in candidates[: cfg.n_refine]:
             T = registration.gicp(src_o3d, tgt_o3d, cfg.gicp_max_correspondence_distance, init, cfg.gicp_max_iterations,
                                   relative_tolerance=cfg.gicp_tolerance).T_target_source
-            if cfg.dof == "4dof":
-                T = se3.project_4dof(T, center)
-            score = self._weighted_overlap(T, src, tgt, w_src, w_tgt, trees)
-            # GICP can slide off along planar faces (degenerate covariances) and diverge: keep the
-            # search's own candidate when the refinement clearly lost overlap.
+            # GICP can slide off along planar faces (degenerate covariances) or return NaN: keep the
+            # search's own candidate when the refinement is not finite or clearly lost overlap.
             init_score = self._weighted_overlap(init, src, tgt, w_src, w_tgt, trees)
+            score = -1.0
+            if np.all(np.isfinite(T)):
+                if cfg.dof == "4dof":
+                    T = se3.project_4dof(T, center)
+                score = self._weighted_overlap(T, src, tgt, w_src, w_tgt, trees)
             if score < init_score - DIVERGED_OVERLAP_LOSS:
                 score, T = init_score, init
             if best is None or score > best[0]:
