@@ -58,7 +58,7 @@ class BCConfig:
     start_lo: tuple[float, float, float] = (0.40, -0.40, 0.05)  # 30 x 80 x 80 cm cuboid (world, m)
     # over the sim task space (x 0.40-0.85, y +-0.40, table top z = -0.10)
     start_hi: tuple[float, float, float] = (0.70, 0.40, 0.85)
-    start_yaw_range_deg: float = 180.0  # start orientation: the target's turned about world z by +-this
+    start_yaw_range_deg: float = 90.0  # start orientation: the target's turned about world z by +-this
     start_tilt_deg: float = 15.0  # ... and tilted about a random axis by up to this
     near_target_trans_m: tuple[float, float] = (0.001, 0.01)  # paper: 1 mm - 1 cm
     near_target_rot_deg: tuple[float, float] = (0.5, 5.0)  # paper: 0.5 - 5 deg
