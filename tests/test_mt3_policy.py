@@ -184,3 +184,26 @@ def test_diverged_pose_estimate_is_a_registration_failure(store: DemoStore) -> N
     policy = make_mt3_policy(store, estimator=DivergingEstimator())
     with pytest.raises(RegistrationFailed, match="invalid transform"):
         policy.reset(_live(np.eye(4)), "pick up the box")
+
+
+def test_a_refused_best_match_falls_back_to_the_next_retrieved_demo(tmp_path: Path) -> None:
+    """A cylinder demo where the live box stands ranks first, but a strict estimator refuses it;
+    verification then accepts the next retrieved demo: the same box, demonstrated elsewhere."""
+    from mt3.api import default_components
+    from mt3.perception.pose import RegistrationConfig, RegistrationPoseEstimator
+
+    T_box_demo = se3.make_4dof(0.8, -0.25, 0.0, 0.2)
+    store = DemoStore(tmp_path / "verify")
+    store.add_many([make_demo("pick up box", "box", cylinder_object(0.05, 0.09), T_DEMO_BOX),
+                    make_demo("pick up box", "box", BOX, T_box_demo)], encoder=default_components()["encoder"])
+    cyl_id, box_id = sorted(store.list(skill="pick up box"), key=lambda i: np.linalg.norm(store.points(i).mean(0)[:2] - T_box_demo[:2, 3]), reverse=True)
+    strict = RegistrationPoseEstimator(RegistrationConfig(min_fitness=0.8))  # cylinder 0.75, box 0.83
+    live = _live(np.eye(4))
+    paper = make_mt3_policy(store, estimator=strict, verify_top=1)
+    with pytest.raises(RegistrationFailed):
+        paper.reset(live, "pick up the box")
+    assert paper.current_plan.topk[0][0] == cyl_id
+    plan = make_mt3_policy(store, estimator=strict, verify_top=2).reset(live, "pick up the box")
+    assert plan.demo_id == box_id and [r[0] for r in plan.extras["refused"]] == [cyl_id]
+    trans, rot = _pose_error(plan.T_delta, T_DEMO_BOX @ se3.inverse(T_box_demo))
+    assert trans < 0.005 and rot < 2.0, (trans, rot)

@@ -89,33 +89,59 @@ class RetrievalStep:
 class RetrievalAlignment:
     """Ret alignment: retrieve, estimate T_delta, plan to `T_delta @ T_world_ee_demo[0]`.
 
-    estimator: a PoseEstimator; its RegistrationFailed propagates from `reset`, before any motion.
-    The rotation centre of the 4-DoF estimate is the demo's first EE position (the gripper tip).
+    estimator: a PoseEstimator. The rotation centre of the 4-DoF estimate is the demo's first EE
+    position (the gripper tip). verify_top: when the estimator refuses the best-ranked demo
+    (RegistrationFailed), the next ones of the top-k are tried, up to `verify_top` in all; the
+    paper's MT3 uses only the best (verify_top=1). If every candidate is refused, the best-ranked
+    refusal propagates from `reset`, before any motion.
     """
 
     def __init__(self, store: Any, *, segmenter: Any, encoder: Any, estimator: Any,
                  retriever: HierarchicalRetriever | None = None, k: int = 5, voxel_size: float | None = None,
-                 demos: DemoCache | None = None):
-        self.retrieval = RetrievalStep(store, segmenter=segmenter, encoder=encoder, retriever=retriever, k=k,
-                                       voxel_size=voxel_size, demos=demos)
+                 demos: DemoCache | None = None, verify_top: int = 3):
+        if verify_top < 1:
+            raise ConfigError(f"verify_top must be >= 1, got {verify_top}")
+        self.retrieval = RetrievalStep(store, segmenter=segmenter, encoder=encoder, retriever=retriever,
+                                       k=max(k, verify_top), voxel_size=voxel_size, demos=demos)
         self.estimator = estimator
+        self.verify_top = int(verify_top)
         self._target: Action | None = None
+
+    def _estimate(self, demo_id: str, points_live: np.ndarray, center: np.ndarray):
+        points_demo = self.retrieval.store.points(demo_id)  # the stored object cloud, world frame
+        try:
+            return self.estimator.estimate(points_demo, points_live, rotation_center=center)
+        except InvalidTransform as exc:  # a diverged estimate: never move the robot on it
+            raise RegistrationFailed(f"pose estimation produced an invalid transform ({exc}); not moving the robot",
+                                     fitness=0.0, inlier_rmse=float("inf")) from exc
 
     def reset(self, observation: Observation, command: str, plan: Plan) -> None:
         self._target = None
         t0 = time.perf_counter()
         demo = self.retrieval.run(observation, command, plan)
         t = time.perf_counter()
-        points_demo = self.retrieval.store.points(plan.demo_id)  # the stored object cloud, world frame
-        plan.timings["retrieve"] += time.perf_counter() - t
-        t = time.perf_counter()
-        center = demo.T_world_ee[0, :3, 3].copy()
-        try:
-            estimate = self.estimator.estimate(points_demo, plan.points_live_world, rotation_center=center)
-        except InvalidTransform as exc:  # a diverged estimate: never move the robot on it
-            raise RegistrationFailed(f"pose estimation produced an invalid transform ({exc}); not moving the robot",
-                                     fitness=0.0, inlier_rmse=float("inf")) from exc
+        refused: list[tuple[str, RegistrationFailed]] = []
+        for demo_id, score in plan.topk[: self.verify_top]:
+            if demo_id != plan.demo_id:
+                demo = self.retrieval.demos.get(demo_id)
+            center = demo.T_world_ee[0, :3, 3].copy()
+            try:
+                estimate = self._estimate(demo_id, plan.points_live_world, center)
+            except RegistrationFailed as exc:
+                refused.append((demo_id, exc))
+                continue
+            plan.demo_id, plan.score = demo_id, score
+            break
+        else:
+            plan.timings["pose"] = time.perf_counter() - t
+            plan.extras["refused"] = [(i, e.fitness, e.inlier_rmse) for i, e in refused]
+            first = refused[0][1]
+            if len(refused) > 1:
+                raise RegistrationFailed(f"{first} (and the next {len(refused) - 1} retrieved demos were refused too)",
+                                         fitness=first.fitness, inlier_rmse=first.inlier_rmse) from first
+            raise first
         plan.timings["pose"] = time.perf_counter() - t
+        plan.extras["refused"] = [(i, e.fitness, e.inlier_rmse) for i, e in refused]
         plan.T_delta = np.asarray(estimate.T_delta, dtype=np.float64)
         plan.fitness, plan.inlier_rmse = float(estimate.fitness), float(estimate.inlier_rmse)
         plan.T_world_ee_align = transfer_alignment(plan.T_delta, demo.T_world_ee[0])
