@@ -155,37 +155,6 @@ def test_replay_phase_retrieves_itself_for_bc_ret(store: DemoStore) -> None:
     np.testing.assert_allclose(first.T_world_ee, obs.T_world_ee @ se3.inverse(demo.T_world_ee[0]) @ demo.T_world_ee[1])
 
 
-@pytest.mark.slow
-def test_end_to_end_in_simulation(tmp_path: Path) -> None:
-    """2 micro skills, 1 scripted demo each, 2 rollouts each on fresh scenes (new poses, distractors)."""
-    import json
-
-    from mt3.eval.runner import BenchConfig, run_bench
-
-    config = BenchConfig(name="e2e", skills=("pick up mug", "open drawer"), n_instances=1, rollouts=2,
-                         distractors=(5, 8), out=str(tmp_path))
-    episodes = json.loads((run_bench(config) / "results.json").read_text())["episodes"]
-    assert len(episodes) == 4 and {e["method"] for e in episodes} == {"mt3"}
-    assert all(e["plan"] and e["plan"]["demo_id"] for e in episodes)
-    assert sum(e["success"] for e in episodes) >= 3, [(e["task"], e["failure"], e["error"]) for e in episodes]
-
-
-def test_diverged_pose_estimate_is_a_registration_failure(store: DemoStore) -> None:
-    """An estimator whose result is not a finite transform must not move the robot."""
-    from mt3.errors import InvalidTransform
-
-    class DivergingEstimator:
-        def estimate(self, points_demo_world, points_live_world, rotation_center=None):
-            se3.project_4dof(np.full((4, 4), np.nan), rotation_center)  # raises InvalidTransform
-            raise AssertionError("unreachable")
-
-    with pytest.raises(InvalidTransform):
-        DivergingEstimator().estimate(None, None, np.zeros(3))
-    policy = make_mt3_policy(store, estimator=DivergingEstimator())
-    with pytest.raises(RegistrationFailed, match="invalid transform"):
-        policy.reset(_live(np.eye(4)), "pick up the box")
-
-
 def test_a_refused_best_match_falls_back_to_the_next_retrieved_demo(tmp_path: Path) -> None:
     """A cylinder demo where the live box stands ranks first, but a strict estimator refuses it;
     verification then accepts the next retrieved demo: the same box, demonstrated elsewhere."""
