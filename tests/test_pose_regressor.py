@@ -21,7 +21,7 @@ def one_thread():
     torch.set_num_threads(n)
 
 
-TINY = PointNet2Config(n_points=128, sa_npoints=(32, 8), sa_radii=(0.03, 0.08), sa_nsamples=(8, 8),
+TINY = PointNet2Config(n_points=128, sa_npoints=(32, 8), sa_radii=(0.3, 0.8), sa_nsamples=(8, 8),
                        sa_mlps=((16, 32), (32, 64)), global_dim=64)
 
 

@@ -22,28 +22,32 @@ from mt3.perception.models.pointnet2 import PointNet2Config, PointNet2Encoder, m
 
 
 def pose_backbone() -> PointNet2Config:
-    """CPU-sized backbone of the shipped regressor (256 points: it encodes n_yaw_bins + 1 clouds per call)."""
-    return PointNet2Config(n_points=256, sa_npoints=(64, 16), sa_radii=(0.03, 0.08), sa_nsamples=(16, 16),
+    """CPU-sized backbone of the shipped regressor (256 points: it encodes n_yaw_bins + 1 clouds per call).
+    Radii are in units of the regressor's ``input_scale`` (0.3 = 3 cm at the default 10 per metre)."""
+    return PointNet2Config(n_points=256, sa_npoints=(64, 16), sa_radii=(0.3, 0.8), sa_nsamples=(16, 16),
                            sa_mlps=((32, 32, 64), (64, 96, 128)), global_dim=256)
 
 
 @dataclass
 class PoseRegressorConfig:
     """``n_yaw_bins`` equal bins over [-pi, pi); ``fusion_widths`` of the pair MLP;
-    ``translation_scale`` (m) divides translation residuals in the loss."""
+    ``translation_scale`` (m) divides translation residuals in the loss; ``input_scale`` multiplies
+    the centred clouds before the backbone (decimetres: the group-all layer then sees O(1) coordinates,
+    which makes the orientation of rotated copies easy to tell apart)."""
 
     backbone: PointNet2Config = field(default_factory=pose_backbone)
     n_yaw_bins: int = 12
     fusion_widths: tuple[int, ...] = (256, 128)
     translation_scale: float = 0.02
+    input_scale: float = 10.0
 
     def __post_init__(self) -> None:
         if isinstance(self.backbone, dict):
             self.backbone = PointNet2Config(**self.backbone)
         self.fusion_widths = tuple(int(v) for v in self.fusion_widths)
-        if self.n_yaw_bins < 2 or not self.fusion_widths or self.translation_scale <= 0:
+        if self.n_yaw_bins < 2 or not self.fusion_widths or self.translation_scale <= 0 or self.input_scale <= 0:
             raise ModelError("PoseRegressorConfig: n_yaw_bins >= 2, at least one fusion width and "
-                             "translation_scale > 0 are required")
+                             "translation_scale, input_scale > 0 are required")
 
     @property
     def bin_width(self) -> float:
@@ -93,7 +97,8 @@ class PoseRegressor(SavableModel):
         R = torch.zeros(k, 3, 3, dtype=demo.dtype, device=demo.device)
         R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = yaw.cos(), -yaw.sin(), yaw.sin(), yaw.cos(), 1.0
         rotated = torch.einsum("kij,bnj->bkni", R, demo - c_demo.unsqueeze(1)).reshape(b * k, n, 3)
-        feats = self.backbone(torch.cat([rotated, live - c_live.unsqueeze(1)], dim=0)).global_feat
+        both = torch.cat([rotated, live - c_live.unsqueeze(1)], dim=0) * self.config.input_scale
+        feats = self.backbone(both).global_feat
         g_demo = feats[: b * k].reshape(b, k, -1)
         g_live = feats[b * k:].unsqueeze(1).expand_as(g_demo)
         h = self.out(self.fusion(torch.cat([g_demo, g_live, g_demo * g_live, (g_demo - g_live).abs()], dim=-1)))
