@@ -76,7 +76,7 @@ class RegistrationConfig:
     gicp_tolerance: float = 1e-6
     fitness_distance: float = 0.01
     min_fitness: float = 0.5
-    max_inlier_rmse: float = 0.006
+    max_inlier_rmse: float = 0.008  # ~ the noise floor of two 5 mm voxel samplings plus view changes
     seed: int = 0
 
     def __post_init__(self) -> None:
