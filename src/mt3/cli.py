@@ -63,6 +63,7 @@ def bench(
     demos_per_task: Optional[int] = typer.Option(None, help="Scripted demos recorded per seen task."),
     yaw: Optional[float] = typer.Option(None, help="Target yaw randomisation, ± degrees."),
     seed: int = typer.Option(0, help="Seed of the whole run."),
+    depth_noise: bool = typer.Option(True, help="D415-like depth noise on every capture."),
     name: Optional[str] = typer.Option(None, help="Run name (default: the preset name)."),
     out: str = typer.Option("runs", help="Parent directory of the run directory."),
     checkpoint: list[str] = typer.Option([], help="METHOD=DIR of a trained BC policy (repeatable)."),
@@ -73,7 +74,7 @@ def bench(
     try:
         config = preset(suite, name=name or suite, methods=_csv(methods), skills=_csv(skills),
                         n_instances=instances, rollouts=rollouts, demos_per_task=demos_per_task,
-                        yaw_range_deg=yaw, seed=seed, out=out,
+                        yaw_range_deg=yaw, seed=seed, out=out, depth_noise=depth_noise,
                         checkpoints=dict(c.split("=", 1) for c in checkpoint) or None)
         run_dir = run_bench(config, progress=rich_progress)
     except MT3Error as exc:
@@ -174,6 +175,35 @@ def explain(
         _fail(exc)
     for p in paths:
         console.print(f"[green]wrote[/green] {p}")
+
+
+@train_app.callback(invoke_without_command=True)
+def train(
+    ctx: typer.Context,
+    method: Optional[str] = typer.Option(None, help="BC method to train: mtact, bc-bc, bc-ret, ret-bc."),
+    store: Optional[Path] = typer.Option(None, help="DemoStore with the demonstrations."),
+    out: Optional[Path] = typer.Option(None, help="Checkpoint directory (give it to `mt3 bench --checkpoint METHOD=DIR`)."),
+    steps: Optional[int] = typer.Option(None, help="Gradient steps per policy (default: BCConfig.steps)."),
+    trajectories_per_demo: Optional[int] = typer.Option(None, help="Synthetic alignment trajectories per demo (paper: 1,000)."),
+    device: Optional[str] = typer.Option(None, help="cpu or cuda (default: cuda when available)."),
+    resume: bool = typer.Option(True, help="Resume from the checkpoint in --out if there is one."),
+) -> None:
+    """Train a BC baseline on a DemoStore (`mt3 train --method mtact --store S --out D`), or a perception model (subcommands)."""
+    if ctx.invoked_subcommand is not None:
+        return
+    if method is None or store is None or out is None:
+        console.print(ctx.get_help())
+        raise typer.Exit(code=0 if method is None and store is None and out is None else 2)
+    from mt3.data.store import DemoStore
+    from mt3.policies.bc.config import BCConfig
+    from mt3.policies.bc.train import train as train_bc
+
+    overrides = {k: v for k, v in {"steps": steps, "trajectories_per_demo": trajectories_per_demo}.items() if v is not None}
+    try:
+        path = train_bc(method, DemoStore(store, create=False), out, BCConfig(**overrides), resume=resume, device=device)
+    except MT3Error as exc:
+        _fail(exc)
+    console.print(f"[green]trained[/green] {method} -> {path}; evaluate with: mt3 bench --methods mt3,{method} --checkpoint {method}={path}")
 
 
 def main() -> None:  # pragma: no cover

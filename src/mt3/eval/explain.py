@@ -64,7 +64,8 @@ def explain_episode(run: Path, index: int, out: Path | None = None) -> list[Path
         raise ConfigError(f"episode {index} made no retrieval decision ({record.get('error') or 'no plan'}); nothing to explain")
     suite = TaskSuite(SuiteConfig.from_dict(config["suite"]))
     task = suite[record["task"]]
-    episode = make_episode(task, suite.scene_rng(task, EVAL_STREAM + record["rollout"]))
+    episode = make_episode(task, suite.scene_rng(task, EVAL_STREAM + record["rollout"]),
+                           depth_noise=config.get("depth_noise", False))
     try:
         obs = episode.world.capture()
     finally:

@@ -136,8 +136,8 @@ def plot_by_macro(records: list[dict[str, Any]], path: Path) -> None:
     for i, m in enumerate(methods):
         props = [summary[m]["overall"] if k == "overall" else summary[m]["macro"].get(k) for k in macros]
         rates = [100 * p["successes"] / p["n"] if p and p["n"] else 0 for p in props]
-        lo = [r - 100 * p["low"] if p and p["n"] else 0 for r, p in zip(rates, props)]
-        hi = [100 * p["high"] - r if p and p["n"] else 0 for r, p in zip(rates, props)]
+        lo = [max(0.0, r - 100 * p["low"]) if p and p["n"] else 0 for r, p in zip(rates, props)]
+        hi = [max(0.0, 100 * p["high"] - r) if p and p["n"] else 0 for r, p in zip(rates, props)]
         x = np.arange(len(macros)) + (i - (len(methods) - 1) / 2) * width
         ax.bar(x, rates, width, yerr=[lo, hi], capsize=3, label=m)
     ax.set_xticks(np.arange(len(macros)), macros, rotation=30, ha="right")

@@ -39,6 +39,7 @@ class BenchConfig:
     rollouts: int = 1
     yaw_range_deg: float = 45.0
     distractors: tuple[int, int] = (5, 20)
+    depth_noise: bool = True  # D415-like depth noise on every capture, demos and rollouts alike
     max_steps: int = 900
     demo_attempts: int = 3
     out: str = "runs"
@@ -71,7 +72,7 @@ class BenchConfig:
 
 #: Named presets for `mt3 bench --suite`. "quick" is the default main job (<= 10 min on 2 cores).
 PRESETS: dict[str, dict[str, Any]] = {
-    "quick": dict(n_instances=5, rollouts=1),
+    "quick": dict(n_instances=5, rollouts=2),
     "standard": dict(n_instances=10, rollouts=3),
     "controlled": dict(n_instances=5, rollouts=3, yaw_range_deg=180.0),
 }
@@ -88,7 +89,8 @@ def preset(suite: str, **overrides: Any) -> BenchConfig:
 ProgressFn = Callable[[str, int], Any]  # (phase description, total) -> context manager with .advance()
 
 
-def record_demos(suite, tasks, store, demos_per_task: int, attempts: int, advance: Callable[[], None]) -> list[dict]:
+def record_demos(suite, tasks, store, demos_per_task: int, attempts: int, advance: Callable[[], None],
+                 depth_noise: bool = True) -> list[dict]:
     """Record `demos_per_task` scripted demos per task (retrying rejected scenes) into `store`."""
     from mt3.api import MT3
     from mt3.sim.demonstrator import record_demo
@@ -100,7 +102,7 @@ def record_demos(suite, tasks, store, demos_per_task: int, attempts: int, advanc
             for attempt in range(attempts):
                 rng = suite.scene_rng(task, k + attempt * demos_per_task)
                 try:
-                    demo = record_demo(task, rng)
+                    demo = record_demo(task, rng, depth_noise=depth_noise)
                 except DemoRejected as exc:
                     log.append({"task": task.id, "demo": k, "attempt": attempt, "rejected": str(exc)})
                     continue
@@ -122,12 +124,13 @@ def _truth_of_demo(store, demo_id: str | None) -> tuple[Truth | None, np.ndarray
     return truth, demo.T_world_ee[0]
 
 
-def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps: int) -> dict[str, Any]:
+def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps: int,
+                     depth_noise: bool = True) -> dict[str, Any]:
     """Run evaluation rollout k of `task` with `policy`; return the episode record."""
     from mt3.sim.tasks import make_episode
 
     t0 = time.perf_counter()
-    episode = make_episode(task, suite.scene_rng(task, EVAL_STREAM + k))
+    episode = make_episode(task, suite.scene_rng(task, EVAL_STREAM + k), depth_noise=depth_noise)
     try:
         gt = task.ground_truth(episode.world)
         live = Truth(task.skill.name, task.instance.category, task.instance.id, gt["T_world_obj"])
@@ -166,14 +169,23 @@ def run_bench(config: BenchConfig, progress: ProgressFn | None = None) -> Path:
     store = DemoStore(run_dir / "store")
     started = time.time()
     with progress("recording demos", len(seen) * config.demos_per_task) as bar:
-        demo_log = record_demos(suite, seen, store, config.demos_per_task, config.demo_attempts, bar.advance)
+        demo_log = record_demos(suite, seen, store, config.demos_per_task, config.demo_attempts, bar.advance,
+                                config.depth_noise)
+    checkpoints = dict(config.checkpoints)
+    untrained = [m for m in config.methods if m != "mt3" and m not in checkpoints]
+    if untrained:  # BC baselines learn from the same demos, with the small default recipe
+        from mt3.policies.bc.train import train_methods
+
+        trained = train_methods(untrained, store, run_dir / "checkpoints", progress=True)
+        checkpoints.update({m: str(path) for m, path in trained.items()})
     records: list[dict[str, Any]] = []
     for method in config.methods:
-        policy = make_policy(method, store, checkpoint=config.checkpoints.get(method))
+        policy = make_policy(method, store, checkpoint=checkpoints.get(method))
         with progress(f"evaluating {method}", len(suite) * config.rollouts) as bar:
             for task in suite:
                 for k in range(config.rollouts):
-                    records.append(evaluate_episode(policy, method, suite, task, k, store, config.max_steps))
+                    records.append(evaluate_episode(policy, method, suite, task, k, store, config.max_steps,
+                                                    config.depth_noise))
                     bar.advance()
     meta = {**config.to_dict(), "demos": demo_log, "n_demos": len(store), "wall_time_s": time.time() - started}
     write_report(run_dir, records, meta)

@@ -104,11 +104,12 @@ def go_to_start(episode: Episode, traj: ScriptedTrajectory) -> None:
         robot.servo(traj.T_world_ee[0])
 
 
-def record_demo(task: Task, rng: np.random.Generator) -> Demo:
-    """One scripted demonstration of `task` in a fresh random scene. Raises DemoRejected."""
+def record_demo(task: Task, rng: np.random.Generator, depth_noise: bool = False) -> Demo:
+    """One scripted demonstration of `task` in a fresh random scene (D415-like depth noise on the
+    captured frame if `depth_noise`). Raises DemoRejected."""
     t0 = time.perf_counter()
     seed = int(rng.integers(2**31))
-    episode = make_episode(task, np.random.default_rng(seed), render=True)
+    episode = make_episode(task, np.random.default_rng(seed), render=True, depth_noise=depth_noise)
     world = episode.world
     traj = world_keyframes(task, world.object_pose(task.target))
     # The first frame is taken with the arm still at home, as at test time, so the arm does not
