@@ -206,6 +206,46 @@ def train(
     console.print(f"[green]trained[/green] {method} -> {path}; evaluate with: mt3 bench --methods mt3,{method} --checkpoint {method}={path}")
 
 
+def _train_perception(which: str, out: Path, cache: Path, steps: int, minutes: float, seed: int, resume: bool) -> None:
+    from mt3.perception.training import EncoderTrainConfig, PoseTrainConfig, TrainConfig, train_encoder, train_pose
+    from mt3.sim.perception_data import PerceptionDataConfig, load_or_generate, training_splits
+
+    try:
+        data = load_or_generate(PerceptionDataConfig(n_per_category=10, views_per_object=32, seed=seed), cache)
+        train_views, val_views = training_splits(data)
+        budget = TrainConfig(steps=steps, seed=seed, max_time_s=minutes * 60)
+        if which == "encoder":
+            result = train_encoder(EncoderTrainConfig(train=budget), out, train_views, val_views, resume=resume)
+        else:
+            budget = TrainConfig(steps=steps, batch_size=6, lr=1e-3, seed=seed, max_time_s=minutes * 60)
+            result = train_pose(PoseTrainConfig(train=budget), out, train_views, val_views, resume=resume)
+    except MT3Error as exc:
+        _fail(exc)
+    console.print(f"[green]trained[/green] {which}: {result}")
+
+
+@train_app.command("encoder")
+def train_encoder_cmd(
+    out: Path = typer.Option(Path("runs/train/encoder"), help="Output directory (model.pt, log.csv, checkpoint.pt)."),
+    cache: Path = typer.Option(Path("runs/perception_data"), help="Cache of rendered training views."),
+    steps: int = typer.Option(3000), minutes: float = typer.Option(60.0, help="Wall-clock budget."),
+    seed: int = typer.Option(0), resume: bool = typer.Option(True),
+) -> None:
+    """Train the PointNet++ occupancy geometry encoder on rendered partial views of procedural objects."""
+    _train_perception("encoder", out, cache, steps, minutes, seed, resume)
+
+
+@train_app.command("pose")
+def train_pose_cmd(
+    out: Path = typer.Option(Path("runs/train/pose"), help="Output directory (model.pt, log.csv, checkpoint.pt)."),
+    cache: Path = typer.Option(Path("runs/perception_data"), help="Cache of rendered training views."),
+    steps: int = typer.Option(3000), minutes: float = typer.Option(60.0, help="Wall-clock budget."),
+    seed: int = typer.Option(0), resume: bool = typer.Option(True),
+) -> None:
+    """Train the 4-DoF pose regressor (yaw bins + residual + translation) on pairs of rendered views."""
+    _train_perception("pose", out, cache, steps, minutes, seed, resume)
+
+
 def main() -> None:  # pragma: no cover
     app()
 
