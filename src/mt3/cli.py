@@ -224,26 +224,25 @@ def _train_perception(which: str, out: Path, cache: Path, steps: int, minutes: f
     console.print(f"[green]trained[/green] {which}: {result}")
 
 
-@train_app.command("encoder")
-def train_encoder_cmd(
-    out: Path = typer.Option(Path("runs/train/encoder"), help="Output directory (model.pt, log.csv, checkpoint.pt)."),
-    cache: Path = typer.Option(Path("runs/perception_data"), help="Cache of rendered training views."),
-    steps: int = typer.Option(3000), minutes: float = typer.Option(60.0, help="Wall-clock budget."),
-    seed: int = typer.Option(0), resume: bool = typer.Option(True),
-) -> None:
-    """Train the PointNet++ occupancy geometry encoder on rendered partial views of procedural objects."""
-    _train_perception("encoder", out, cache, steps, minutes, seed, resume)
+def _perception_command(which: str, doc: str):
+    """A `mt3 train <which>` command (encoder and pose share their options)."""
+
+    def command(
+        out: Path = typer.Option(Path(f"runs/train/{which}"), help="Output directory (model.pt, log.csv, checkpoint.pt)."),
+        cache: Path = typer.Option(Path("runs/perception_data"), help="Cache of rendered training views."),
+        steps: int = typer.Option(3000), minutes: float = typer.Option(60.0, help="Wall-clock budget."),
+        seed: int = typer.Option(0), resume: bool = typer.Option(True),
+    ) -> None:
+        _train_perception(which, out, cache, steps, minutes, seed, resume)
+
+    command.__doc__ = doc
+    return command
 
 
-@train_app.command("pose")
-def train_pose_cmd(
-    out: Path = typer.Option(Path("runs/train/pose"), help="Output directory (model.pt, log.csv, checkpoint.pt)."),
-    cache: Path = typer.Option(Path("runs/perception_data"), help="Cache of rendered training views."),
-    steps: int = typer.Option(3000), minutes: float = typer.Option(60.0, help="Wall-clock budget."),
-    seed: int = typer.Option(0), resume: bool = typer.Option(True),
-) -> None:
-    """Train the 4-DoF pose regressor (yaw bins + residual + translation) on pairs of rendered views."""
-    _train_perception("pose", out, cache, steps, minutes, seed, resume)
+train_app.command("encoder")(_perception_command(
+    "encoder", "Train the PointNet++ occupancy geometry encoder on rendered partial views of procedural objects."))
+train_app.command("pose")(_perception_command(
+    "pose", "Train the 4-DoF pose regressor (yaw bins + residual + translation) on pairs of rendered views."))
 
 
 def main() -> None:  # pragma: no cover

@@ -13,12 +13,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from mt3.errors import ConfigError, InvalidPointCloud, RegistrationFailed
+from mt3.errors import ConfigError
 from mt3.geometry import pointcloud, registration, se3
 from mt3.perception.encoders import ENCODERS
 from mt3.perception.models.occupancy import OccupancyEncoder
 from mt3.perception.models.pose_regressor import PoseRegressor
-from mt3.perception.pose import PoseEstimate, RegistrationConfig
+from mt3.perception.pose import PoseEstimate, RegistrationConfig, confident_overlap, registration_inputs
 
 ASSETS = Path(__file__).resolve().parent.parent / "assets"
 DEFAULT_ENCODER_PATH = ASSETS / "geometry_encoder.pt"
@@ -111,16 +111,8 @@ class LearnedPoseEstimator:
         best hypothesis' symmetric overlap is below the registration thresholds."""
         cfg, rc = self.config, self.config.registration
         t0 = time.perf_counter()
-        demo = pointcloud.validate_points(points_demo_world, "points_demo_world")
-        live = pointcloud.validate_points(points_live_world, "points_live_world")
-        center = demo.mean(axis=0).astype(np.float64) if rotation_center is None else np.asarray(rotation_center, np.float64)
-        if center.shape != (3,) or not np.all(np.isfinite(center)):
-            raise InvalidPointCloud(f"rotation_center must be a finite (3,) world point, got {center}")
-        src, tgt = pointcloud.voxel_downsample(demo, rc.voxel_size), pointcloud.voxel_downsample(live, rc.voxel_size)
-        if len(src) < 10 or len(tgt) < 10:
-            raise RegistrationFailed(f"too few points after {rc.voxel_size} m voxels (demo {len(src)}, live "
-                                     f"{len(tgt)}); check the segmentation mask", fitness=0.0, inlier_rmse=float("inf"))
-        candidates = self.regress(demo, live)
+        center, src, tgt = registration_inputs(points_demo_world, points_live_world, rotation_center, rc.voxel_size)
+        candidates = self.regress(points_demo_world, points_live_world)
         if cfg.refine:
             src_o3d, tgt_o3d = registration.prepare(src), registration.prepare(tgt)
         best: tuple[float, float, np.ndarray] | None = None
@@ -134,13 +126,9 @@ class LearnedPoseEstimator:
             fit, rmse = registration.symmetric_overlap(src, tgt, T, rc.fitness_distance)
             if best is None or (fit, -rmse) > (best[0], -best[1]):
                 best = (fit, rmse, T)
-        fitness, rmse, T_delta = best  # type: ignore[misc]
-        if fitness < rc.min_fitness or rmse > rc.max_inlier_rmse:
-            raise RegistrationFailed(
-                f"learned pose not confident: fitness {fitness:.3f} (min {rc.min_fitness}), inlier RMSE "
-                f"{rmse * 1000:.1f} mm (max {rc.max_inlier_rmse * 1000:.1f} mm); the live object may differ "
-                "from the demo's or be badly segmented; not moving the robot", fitness=fitness, inlier_rmse=rmse)
-        return PoseEstimate(T_delta, float(fitness), float(rmse), time.perf_counter() - t0)
+        T_delta = best[2]  # type: ignore[index]
+        fitness, rmse = confident_overlap(src, tgt, T_delta, rc)
+        return PoseEstimate(T_delta, fitness, rmse, time.perf_counter() - t0)
 
 
 ENCODERS[NAME] = LearnedGeometryEncoder

@@ -105,6 +105,38 @@ _MAX_FIELD_CELLS = 100_000
 DIVERGED_OVERLAP_LOSS = 0.1  # a GICP refinement losing this much overlap has diverged  # the coarse distance field coarsens beyond this (large objects)
 
 
+def registration_inputs(points_demo_world: np.ndarray, points_live_world: np.ndarray,
+                        rotation_center: np.ndarray | None, voxel_size: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Validated inputs of a pose estimate: (center (3,), demo and live clouds voxelised to `voxel_size`).
+
+    center defaults to the demo centroid. Raises InvalidPointCloud on bad clouds or centre, and
+    RegistrationFailed when fewer than 10 points remain on either side.
+    """
+    demo = pointcloud.validate_points(points_demo_world, "points_demo_world")
+    live = pointcloud.validate_points(points_live_world, "points_live_world")
+    center = demo.mean(axis=0).astype(np.float64) if rotation_center is None else np.asarray(rotation_center, np.float64)
+    if center.shape != (3,) or not np.all(np.isfinite(center)):
+        raise InvalidPointCloud(f"rotation_center must be a finite (3,) world point, got {center}")
+    src, tgt = pointcloud.voxel_downsample(demo, voxel_size), pointcloud.voxel_downsample(live, voxel_size)
+    if len(src) < 10 or len(tgt) < 10:
+        raise RegistrationFailed(
+            f"too few points to register after {voxel_size} m voxels (demo {len(src)}, live {len(tgt)}); "
+            "check the segmentation mask", fitness=0.0, inlier_rmse=float("inf"))
+    return center, src, tgt
+
+
+def confident_overlap(src: np.ndarray, tgt: np.ndarray, T_delta: np.ndarray, config: "RegistrationConfig") -> tuple[float, float]:
+    """Symmetric (fitness, inlier RMSE) of src moved by T_delta onto tgt; RegistrationFailed below the thresholds."""
+    fitness, rmse = registration.symmetric_overlap(src, tgt, T_delta, config.fitness_distance)
+    if fitness < config.min_fitness or rmse > config.max_inlier_rmse:
+        raise RegistrationFailed(
+            f"registration not confident: fitness {fitness:.3f} (min {config.min_fitness}), inlier RMSE "
+            f"{rmse * 1000:.1f} mm (max {config.max_inlier_rmse * 1000:.1f} mm); the live object may differ "
+            "from the retrieved demo's, or be badly segmented; not moving the robot",
+            fitness=fitness, inlier_rmse=rmse)
+    return float(fitness), float(rmse)
+
+
 def _yaw_procrustes(src: np.ndarray, dst: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Weighted best yaw + translation per hypothesis: src, dst (K, M, 3), w (K, M) -> yaw (K,), t (K, 3)."""
     ws = np.maximum(w.sum(axis=1, keepdims=True), 1e-9)
@@ -233,17 +265,7 @@ class RegistrationPoseEstimator:
         """T_delta with points_live ~= apply(T_delta, points_demo); 4-DoF about rotation_center (world, (3,))."""
         cfg = self.config
         t0 = time.perf_counter()
-        demo = pointcloud.validate_points(points_demo_world, "points_demo_world")
-        live = pointcloud.validate_points(points_live_world, "points_live_world")
-        center = demo.mean(axis=0).astype(np.float64) if rotation_center is None else np.asarray(rotation_center, np.float64)
-        if center.shape != (3,) or not np.all(np.isfinite(center)):
-            raise InvalidPointCloud(f"rotation_center must be a finite (3,) world point, got {center}")
-        src = pointcloud.voxel_downsample(demo, cfg.voxel_size)
-        tgt = pointcloud.voxel_downsample(live, cfg.voxel_size)
-        if len(src) < 10 or len(tgt) < 10:
-            raise RegistrationFailed(
-                f"too few points to register after {cfg.voxel_size} m voxels (demo {len(src)}, live {len(tgt)}); "
-                "check the segmentation mask", fitness=0.0, inlier_rmse=float("inf"))
+        center, src, tgt = registration_inputs(points_demo_world, points_live_world, rotation_center, cfg.voxel_size)
         rng = np.random.default_rng(cfg.seed)
         if len(src) > cfg.max_points:  # large objects: a fixed random subset keeps the time bounded
             src = src[np.sort(rng.choice(len(src), cfg.max_points, replace=False))]
@@ -269,11 +291,5 @@ class RegistrationPoseEstimator:
             if best is None or score > best[0]:
                 best = (score, T)
         T_delta = best[1]
-        fitness, rmse = registration.symmetric_overlap(src, tgt, T_delta, cfg.fitness_distance)
-        if fitness < cfg.min_fitness or rmse > cfg.max_inlier_rmse:
-            raise RegistrationFailed(
-                f"registration not confident: fitness {fitness:.3f} (min {cfg.min_fitness}), inlier RMSE "
-                f"{rmse * 1000:.1f} mm (max {cfg.max_inlier_rmse * 1000:.1f} mm); the live object may differ "
-                "from the retrieved demo's, or be badly segmented; not moving the robot",
-                fitness=fitness, inlier_rmse=rmse)
-        return PoseEstimate(T_delta, float(fitness), float(rmse), time.perf_counter() - t0)
+        fitness, rmse = confident_overlap(src, tgt, T_delta, cfg)
+        return PoseEstimate(T_delta, fitness, rmse, time.perf_counter() - t0)
