@@ -64,6 +64,7 @@ def bench(
     yaw: Optional[float] = typer.Option(None, help="Target yaw randomisation, ± degrees."),
     seed: int = typer.Option(0, help="Seed of the whole run."),
     depth_noise: bool = typer.Option(True, help="D415-like depth noise on every capture."),
+    max_steps: Optional[int] = typer.Option(None, help="Control steps per episode before it counts as failed (default 900)."),
     name: Optional[str] = typer.Option(None, help="Run name (default: the preset name)."),
     out: str = typer.Option("runs", help="Parent directory of the run directory."),
     checkpoint: list[str] = typer.Option([], help="METHOD=DIR of a trained BC policy (repeatable)."),
@@ -74,7 +75,7 @@ def bench(
     try:
         config = preset(suite, name=name or suite, methods=_csv(methods), skills=_csv(skills),
                         n_instances=instances, rollouts=rollouts, demos_per_task=demos_per_task,
-                        yaw_range_deg=yaw, seed=seed, out=out, depth_noise=depth_noise,
+                        yaw_range_deg=yaw, seed=seed, out=out, depth_noise=depth_noise, max_steps=max_steps,
                         checkpoints=dict(c.split("=", 1) for c in checkpoint) or None)
         run_dir = run_bench(config, progress=rich_progress)
     except MT3Error as exc:
