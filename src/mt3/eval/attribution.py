@@ -24,9 +24,16 @@ class Truth:
 
 @dataclass(frozen=True)
 class AttributionThresholds:
-    """An alignment pose further than this from the true transferred pose counts as a pose failure."""
+    """When the estimate counts as a pose failure.
+
+    translation_m: the alignment pose is this far from the true transferred pose. surface_m: the demo
+    cloud moved by the estimated T_delta lies this far (mean nearest-neighbour distance, ADD-S) from
+    where the true motion puts it; symmetric objects (a bowl turned by any yaw) are not penalised.
+    rotation_deg: used instead of surface_m when no demo cloud is given.
+    """
 
     translation_m: float = 0.015
+    surface_m: float = 0.01
     rotation_deg: float = 8.0
 
 
@@ -38,6 +45,7 @@ class Attribution:
     same_instance: bool | None = None
     align_error_m: float | None = None
     align_error_deg: float | None = None
+    surface_error_m: float | None = None
 
     def to_json(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -58,6 +66,15 @@ def alignment_error(
     )
 
 
+def surface_error(T_delta: np.ndarray, T_delta_true: np.ndarray, points_demo_world: np.ndarray) -> float:
+    """ADD-S (m): mean distance from each demo point moved by T_delta to the nearest point moved by T_delta_true."""
+    from scipy.spatial import cKDTree
+
+    truth = se3.apply(T_delta_true, points_demo_world.astype(np.float64))
+    distances, _ = cKDTree(truth).query(se3.apply(T_delta, points_demo_world.astype(np.float64)))
+    return float(distances.mean())
+
+
 def attribute(
     rollout: Rollout,
     success: bool,
@@ -65,12 +82,14 @@ def attribute(
     demo_truth: Truth | None = None,
     T_world_ee_demo0: np.ndarray | None = None,
     thresholds: AttributionThresholds = AttributionThresholds(),
+    points_demo_world: np.ndarray | None = None,
 ) -> Attribution:
     """Class an episode's failure by the first stage that went wrong.
 
     Retrieval is wrong when the retrieved demo is of another micro skill or object category;
-    pose estimation when the alignment pose is off by more than the thresholds; planning when
-    motion planning raised; execution otherwise (everything upstream was right but the task failed).
+    pose estimation when the estimator refused, or the alignment pose / the moved demo cloud is off by
+    more than the thresholds; planning when motion planning raised; execution otherwise (everything
+    upstream was right but the task failed).
     """
     out = Attribution(stage=None)
     plan = rollout.plan
@@ -82,19 +101,29 @@ def attribute(
             out.align_error_m, out.align_error_deg = alignment_error(
                 plan.T_world_ee_align, T_world_ee_demo0, demo_truth, live_truth
             )
+        if plan is not None and plan.T_delta is not None and points_demo_world is not None:
+            T_delta_true = live_truth.T_world_obj @ se3.inverse(demo_truth.T_world_obj)
+            out.surface_error_m = surface_error(plan.T_delta, T_delta_true, points_demo_world)
     if success:
         return out
     if rollout.error_stage in ("retrieval", "segmentation"):
         out.stage = rollout.error_stage
     elif out.same_skill is False or out.same_category is False:
         out.stage = "retrieval"
-    elif rollout.error_stage == "pose estimation" or (
-        out.align_error_m is not None
-        and (out.align_error_m > thresholds.translation_m or out.align_error_deg > thresholds.rotation_deg)
-    ):
+    elif rollout.error_stage == "pose estimation" or _pose_off(out, thresholds):
         out.stage = "pose estimation"
     elif rollout.error_stage == "planning":
         out.stage = "planning"
     else:
         out.stage = "execution"
     return out
+
+
+def _pose_off(a: Attribution, t: AttributionThresholds) -> bool:
+    if a.align_error_m is None:
+        return False
+    if a.align_error_m > t.translation_m:
+        return True
+    if a.surface_error_m is not None:
+        return a.surface_error_m > t.surface_m
+    return a.align_error_deg > t.rotation_deg

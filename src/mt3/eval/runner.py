@@ -113,15 +113,16 @@ def record_demos(suite, tasks, store, demos_per_task: int, attempts: int, advanc
     return log
 
 
-def _truth_of_demo(store, demo_id: str | None) -> tuple[Truth | None, np.ndarray | None]:
+def _truth_of_demo(store, demo_id: str | None) -> tuple[Truth | None, np.ndarray | None, np.ndarray | None]:
+    """The retrieved demo's ground truth, first EE pose and object cloud (None when unknown)."""
     if demo_id is None:
-        return None, None
+        return None, None, None
     demo = store.get(demo_id)
     meta = demo.metadata
     if "T_world_obj" not in meta:
-        return None, None
+        return None, None, None
     truth = Truth(demo.skill, meta.get("category", ""), meta.get("instance", ""), np.asarray(meta["T_world_obj"]))
-    return truth, demo.T_world_ee[0]
+    return truth, demo.T_world_ee[0], store.points(demo_id)
 
 
 def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps: int,
@@ -139,8 +140,8 @@ def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps:
         success = rollout.completed and episode.success()
     finally:
         episode.world.close()
-    demo_truth, T_demo0 = _truth_of_demo(store, rollout.plan.demo_id if rollout.plan else None)
-    attribution = attribute(rollout, success, live, demo_truth, T_demo0)
+    demo_truth, T_demo0, points_demo = _truth_of_demo(store, rollout.plan.demo_id if rollout.plan else None)
+    attribution = attribute(rollout, success, live, demo_truth, T_demo0, points_demo_world=points_demo)
     timings = {**rollout.timings, "episode_s": time.perf_counter() - t0}
     return {
         "method": method, "task": task.id, "skill": task.skill.name, "macro": task.skill.macro,
@@ -148,6 +149,7 @@ def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps:
         "rollout": k, "command": task.description, "success": bool(success), "failure": attribution.stage,
         "attribution": attribution.to_json(), "error": rollout.error, "n_steps": rollout.n_steps,
         "timings": timings, "plan": rollout.plan.to_json() if rollout.plan else None,
+        "truth": {"T_world_obj": live.T_world_obj.tolist()},
     }
 
 
