@@ -165,8 +165,9 @@ def run_bench(config: BenchConfig, progress: ProgressFn | None = None) -> Path:
     if not seen:
         raise ConfigError("the suite has no seen instances to demonstrate; raise n_instances")
     run_dir = Path(config.out) / config.name
-    if (run_dir / "store").exists():
-        shutil.rmtree(run_dir / "store")
+    for stale in ("store", "checkpoints"):  # a rerun records new demos, so nothing trained on old ones may stay
+        if (run_dir / stale).exists():
+            shutil.rmtree(run_dir / stale)
     run_dir.mkdir(parents=True, exist_ok=True)
     store = DemoStore(run_dir / "store")
     started = time.time()
