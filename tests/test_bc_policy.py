@@ -135,7 +135,8 @@ def test_policy_save_load_round_trip_gives_identical_actions(method, trained, st
     runs = [_actions(make_policy(method, store, checkpoint=trained[method], embedder=embedder), demo) for _ in range(2)]
     assert len(runs[0]) == len(runs[1]) > 0
     for a, b in zip(*runs):
-        np.testing.assert_array_equal(a.T_world_ee, b.T_world_ee)
+        # Open3D's multi-threaded GICP (the Ret phase of ret-bc) may differ in the last bit; the BC nets may not.
+        np.testing.assert_allclose(a.T_world_ee, b.T_world_ee, rtol=0, atol=1e-12)
         assert (a.gripper, a.mode, a.done) == (b.gripper, b.mode, b.done)
         assert np.isfinite(a.T_world_ee).all()
 
