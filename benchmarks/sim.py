@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import time
 
+import mt3  # noqa: F401  (first: it makes rendering headless before mujoco is imported)
 import mujoco
 import numpy as np
 

@@ -1,6 +1,11 @@
 """mt3: Multi-Task Trajectory Transfer (Dreczkowski et al., "Learning a Thousand Tasks in a Day")."""
 from __future__ import annotations
 
+import os
+
+# Headless rendering unless the user chose a backend; MuJoCo reads this when it is first imported.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 __version__ = "0.1.0"
 
 __all__ = ["MT3", "DemoStore", "Demo", "__version__"]
