@@ -9,13 +9,7 @@ from mt3.perception.models.occupancy import OccupancyConfig, OccupancyEncoder, o
 from mt3.perception.models.pointnet2 import PointNet2Config
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """The CI box has 2 shared cores: one torch thread avoids oversubscription."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("torch_one_thread")
 
 
 TINY = PointNet2Config(n_points=128, sa_npoints=(32, 8), sa_radii=(0.03, 0.08), sa_nsamples=(8, 8),

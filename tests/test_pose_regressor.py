@@ -12,13 +12,7 @@ from mt3.perception.models.pose_regressor import (PoseRegressor, PoseRegressorCo
                                                   pose_loss, pose_targets, translation_residual)
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """The CI box has 2 shared cores: one torch thread avoids oversubscription."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("torch_one_thread")
 
 
 TINY = PointNet2Config(n_points=128, sa_npoints=(32, 8), sa_radii=(0.3, 0.8), sa_nsamples=(8, 8),

@@ -3,18 +3,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch
 
 from mt3.perception.learned import (DEFAULT_ENCODER_PATH, DEFAULT_POSE_PATH, NAME, LearnedGeometryEncoder,
                                     LearnedPoseEstimator)
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("torch_one_thread")
 
 
 def cylinder(rng: np.random.Generator, centre, radius: float, height: float, n: int = 1500) -> np.ndarray:
