@@ -1,7 +1,6 @@
 """BC transformer CVAE: save/load round trip, one-batch overfit, conditioning, loss terms."""
 from __future__ import annotations
 
-import numpy as np
 import pytest
 import torch
 
