@@ -9,7 +9,7 @@ os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
 import pytest  # noqa: E402
 
 
-@pytest.fixture
+@pytest.fixture(scope="module")
 def torch_one_thread():
     """The CI box has 2 shared cores: one torch thread avoids oversubscription in model tests."""
     import torch
