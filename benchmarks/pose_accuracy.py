@@ -6,7 +6,10 @@ Run: `MUJOCO_GL=egl .venv/bin/python benchmarks/pose_accuracy.py` (about 3-6 min
 Pairs are two noisy partial views of one procedural instance at random task-space positions, the
 live yaw drawn within the range of the demo's (data seed unseen by training). Errors: rotation =
 geodesic angle between estimated and true T_delta; translation = distance between where each maps
-the demo cloud centroid. A RegistrationFailed counts as a miss. Also times each call on the CPU.
+the demo cloud centroid. Both are measured against the nearest yaw-symmetric equivalent of the truth
+(`mt3.geometry.symmetry`: a square peg turned by 90 deg, a bowl by any yaw, is right); the "raw" rate
+ignores symmetry. Rows "asymmetric" keep only objects without yaw symmetry (mugs, drawers). A
+RegistrationFailed counts as a miss. Also times each call on the CPU.
 """
 from __future__ import annotations
 
@@ -22,21 +25,21 @@ from rich.console import Console
 from rich.table import Table
 
 from mt3.errors import RegistrationFailed
+from mt3.geometry.symmetry import symmetric_pose_error
 from mt3.perception.learned import DEFAULT_POSE_PATH, LearnedPoseEstimator, resample
 from mt3.perception.pose import RegistrationPoseEstimator
 from mt3.sim.perception_data import PerceptionDataConfig, ViewPair, generate_pairs, procedural_sources
 
 
-def errors(T_est: np.ndarray, pair: ViewPair) -> tuple[float, float]:
-    """(rotation error deg, translation error m at the demo centroid)."""
-    R = T_est[:3, :3].T @ pair.T_delta[:3, :3]
-    rot = np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1)))
-    c = pair.points_demo.astype(np.float64).mean(0)
-    return float(rot), float(np.linalg.norm((T_est[:3, :3] @ c + T_est[:3, 3]) - (pair.T_delta[:3, :3] @ c + pair.T_delta[:3, 3])))
+def errors(T_est: np.ndarray, pair: ViewPair, symmetric: bool = True) -> tuple[float, float]:
+    """(rotation error deg, translation error m at the demo centroid), modulo the object's yaw symmetry
+    unless ``symmetric`` is False."""
+    return symmetric_pose_error(T_est, pair.T_delta, pair.T_world_obj_demo, pair.symmetry_order if symmetric else 1,
+                                pair.points_demo.astype(np.float64).mean(0))
 
 
 def run(name: str, fn, pairs: list[ViewPair]) -> dict[str, dict[str, float]]:
-    rows: dict[str, list[tuple[float, float, bool, float]]] = {}
+    rows: dict[str, list[tuple[float, ...]]] = {}
     for p in pairs:
         t0 = time.perf_counter()
         try:
@@ -45,8 +48,12 @@ def run(name: str, fn, pairs: list[ViewPair]) -> dict[str, dict[str, float]]:
             T, ok = None, False
         dt = time.perf_counter() - t0
         r, t = errors(T, p) if ok else (np.inf, np.inf)
-        rows.setdefault(p.split, []).append((r, t, ok, dt))
-    rows["all"] = [r for k in list(rows) for r in rows[k]]
+        r_raw, t_raw = errors(T, p, symmetric=False) if ok else (np.inf, np.inf)
+        row = (r, t, ok, dt, r_raw, t_raw)
+        rows.setdefault(p.split, []).append(row)
+        rows.setdefault("all", []).append(row)
+        if p.symmetry_order == 1:
+            rows.setdefault("asymmetric", []).append(row)
     out = {}
     for k, v in rows.items():
         a = np.array(v, dtype=float)
@@ -54,6 +61,7 @@ def run(name: str, fn, pairs: list[ViewPair]) -> dict[str, dict[str, float]]:
         rot, tr = a[done, 0], a[done, 1]
         pct = lambda x, q: float(np.percentile(x, q)) if len(x) else float("nan")  # noqa: E731
         out[k] = {"within_1cm_5deg": float(np.mean((a[:, 0] <= 5) & (a[:, 1] <= 0.01))),
+                  "within_1cm_5deg_raw": float(np.mean((a[:, 4] <= 5) & (a[:, 5] <= 0.01))),
                   "failed": float(np.mean(~done)), "rot_deg_p50": pct(rot, 50), "rot_deg_p90": pct(rot, 90),
                   "trans_mm_p50": pct(tr * 1e3, 50), "trans_mm_p90": pct(tr * 1e3, 90),
                   "ms_per_call": float(np.mean(a[:, 3]) * 1e3), "n": len(v)}
@@ -106,13 +114,15 @@ def main(argv: list[str] | None = None) -> dict:
         res = {name: run(name, fn, pairs) for name, fn in estimators.items()}
         results[f"yaw+-{yaw_deg}"] = res
         table = Table(title=f"relative yaw within +-{yaw_deg} deg ({len(pairs)} pairs, data seed {args.seed})")
-        for col in ("split", "estimator", "<=1cm & <=5deg", "failed", "rot p50/p90 deg", "trans p50/p90 mm", "ms/call"):
+        for col in ("split", "estimator", "n", "<=1cm & <=5deg", "raw (no symmetry)", "failed", "rot p50/p90 deg",
+                    "trans p50/p90 mm", "ms/call"):
             table.add_column(col)
-        for split in ("train", "val_instance", "val_category", "all"):
+        for split in ("train", "val_instance", "val_category", "asymmetric", "all"):
             for name, r in res.items():
                 if split in r:
                     s = r[split]
-                    table.add_row(split, name, f"{s['within_1cm_5deg']:.3f}", f"{s['failed']:.3f}",
+                    table.add_row(split, name, str(s["n"]), f"{s['within_1cm_5deg']:.3f}",
+                                  f"{s['within_1cm_5deg_raw']:.3f}", f"{s['failed']:.3f}",
                                   f"{s['rot_deg_p50']:.1f} / {s['rot_deg_p90']:.1f}",
                                   f"{s['trans_mm_p50']:.1f} / {s['trans_mm_p90']:.1f}", f"{s['ms_per_call']:.0f}")
         console.print(table)

@@ -31,6 +31,11 @@ def test_shapes_splits_and_determinism(small):
     assert not np.allclose(other.T_world_obj, ds.T_world_obj)
 
 
+def test_symmetry_orders_measured_on_the_objects(small):
+    _, _, ds = small
+    assert ds.symmetry_orders == [1, 1, 4, 0]  # mugs (handle), square button base, round can
+
+
 def test_views_lie_on_the_posed_object(small):
     _, _, ds = small
     for v in range(len(ds)):
@@ -66,6 +71,7 @@ def test_cache_round_trip(tmp_path, small):
     path = ds.save(tmp_path / "d.npz")
     back = PerceptionDataset.load(path)
     assert np.array_equal(back.occupancy, ds.occupancy) and back.object_ids == ds.object_ids
+    assert back.symmetry_orders == ds.symmetry_orders
     cfg2 = PerceptionDataConfig(n_per_category=1, views_per_object=2, n_points=32, n_queries=32, width=80,
                                 height=60, use_robosuite=False, min_points=4)
     first = load_or_generate(cfg2, tmp_path)

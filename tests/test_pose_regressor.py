@@ -1,4 +1,5 @@
-"""Pose regressor: target encoding, hypotheses compose to T_delta, overfits one batch, round trip."""
+"""Pose regressor: target encoding (symmetric equivalents included), hypotheses compose to T_delta,
+overfits one batch, round trip."""
 from __future__ import annotations
 
 import math
@@ -8,8 +9,10 @@ import pytest
 import torch
 
 from mt3.perception.models.pointnet2 import PointNet2Config
+from mt3.geometry import symmetry
 from mt3.perception.models.pose_regressor import (PoseRegressor, PoseRegressorConfig, compose_delta,
-                                                  pose_loss, pose_targets, translation_residual)
+                                                  pose_loss, pose_targets, symmetric_targets,
+                                                  translation_residual)
 
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
@@ -61,6 +64,30 @@ def test_targets_and_compose_round_trip():
     assert torch.allclose(compose_delta(yaws, c_demo, c_live, r)[:, 0], T, atol=1e-9)
 
 
+def test_symmetric_targets_spread_over_equivalent_bins():
+    """A 4-fold symmetric object: four target bins of weight 1/4, each composing to a correct T_delta;
+    an asymmetric one: one bin with the exact residuals."""
+    cfg = PoseRegressorConfig(backbone=TINY, n_yaw_bins=12)
+    T_obj = np.eye(4)
+    T_obj[:3, :3], T_obj[:3, 3] = rotz(0.3), [0.6, 0.1, -0.1]
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = rotz(1.0), [0.02, -0.05, 0.0]
+    c_demo = torch.tensor([[0.61, 0.12, -0.08]], dtype=torch.float64)
+    c_live = c_demo + torch.tensor([[0.01, -0.03, 0.0]], dtype=torch.float64)
+    four = torch.as_tensor(symmetry.equivalent_deltas(T, T_obj, symmetry.equivalent_turns(4)))[None]
+    tg = symmetric_targets(cfg, four, c_demo, c_live)
+    bins = torch.nonzero(tg.weight[0]).flatten()
+    assert len(bins) == 4 and torch.allclose(tg.weight[0, bins], torch.full((4,), 0.25))
+    centres = -math.pi + (bins.double() + 0.5 + tg.residual[0, bins].double()) * cfg.bin_width
+    Ts = compose_delta(centres[None], c_demo, c_live, tg.translation[0, bins].double()[None])[0]
+    for Tk in Ts.numpy():  # each target bin's answer puts the object exactly where an equivalent does
+        assert min(np.abs(Tk - E).max() for E in four[0].numpy()) < 1e-5
+    one = symmetric_targets(cfg, torch.as_tensor(T)[None, None], c_demo, c_live)
+    idx, res = pose_targets(cfg, torch.tensor([1.0]))
+    assert one.weight[0].nonzero().flatten().tolist() == idx.tolist()
+    assert torch.isclose(one.residual[0, idx], res.float()).all()
+
+
 def test_tiny_regressor_overfits_one_batch(tmp_path):
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
@@ -69,9 +96,9 @@ def test_tiny_regressor_overfits_one_batch(tmp_path):
     cfg = PoseRegressorConfig(backbone=TINY, n_yaw_bins=12, fusion_widths=(64,))
     model = PoseRegressor(cfg)
     opt = torch.optim.Adam(model.parameters(), lr=3e-3)
-    r_true = translation_residual(T, demo.double().mean(1), live.double().mean(1))
+    targets = symmetric_targets(cfg, T.unsqueeze(1), demo.double().mean(1), live.double().mean(1))
     for _ in range(100):
-        losses = pose_loss(cfg, model(demo, live), torch.tensor(yaws), r_true)
+        losses = pose_loss(cfg, model(demo, live), targets)
         opt.zero_grad()
         losses["loss"].backward()
         opt.step()
@@ -112,3 +139,32 @@ def test_learned_estimator_refines_hypotheses_with_gicp():
     blob = rng.normal([0.6, 0, 0], 0.05, (2000, 3)).astype(np.float32)
     with pytest.raises(RegistrationFailed):
         est.estimate(demo, blob)
+
+
+def test_train_pose_runs_on_views_with_symmetry_orders(tmp_path):
+    """train_pose on two objects (an asymmetric L and a 4-fold square) logs the symmetric-target losses
+    and validates against symmetric equivalents."""
+    import csv
+    from types import SimpleNamespace
+
+    from mt3.perception.training import PoseTrainConfig, TrainConfig, train_pose
+
+    rng = np.random.default_rng(2)
+    square = rng.uniform([-0.03, -0.03, 0], [0.03, 0.03, 0.03], (128, 3))
+    shapes, pts, Ts, idx = [l_shape(rng, 128), square], [], [], []
+    for o, shape in enumerate(shapes):
+        for _ in range(3):
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = rotz(rng.uniform(-math.pi, math.pi)), [*rng.uniform([0.45, -0.2], [0.75, 0.2]), -0.1]
+            pts.append(shape @ T[:3, :3].T + T[:3, 3])
+            Ts.append(T)
+            idx.append(o)
+    views = SimpleNamespace(points_world=np.asarray(pts, np.float32), T_world_obj=np.asarray(Ts),
+                            object_index=np.asarray(idx), symmetry_orders=[1, 4])
+    cfg = PoseTrainConfig(model=PoseRegressorConfig(backbone=TINY, fusion_widths=(32,)),
+                          train=TrainConfig(steps=4, batch_size=4, eval_every=2, checkpoint_every=2))
+    result = train_pose(cfg, tmp_path / "run", views, {"val": views}, progress=False)
+    assert result.steps == 4 and 0 <= result.metrics["val/within_30deg"] <= 1
+    names = {r["name"] for r in csv.DictReader(open(tmp_path / "run" / "log.csv"))}
+    assert {"yaw_kl", "yaw_ce", "translation", "val/yaw_err_deg_median"} <= names
+    assert PoseRegressor.from_pretrained(result.path).metadata["steps"] == 4

@@ -208,18 +208,23 @@ def train(
 
 
 def _train_perception(which: str, out: Path, cache: Path, steps: int, minutes: float, seed: int, resume: bool) -> None:
-    from mt3.perception.training import EncoderTrainConfig, PoseTrainConfig, TrainConfig, train_encoder, train_pose
+    from dataclasses import replace
+
+    from mt3.perception.training import EncoderTrainConfig, PoseTrainConfig, train_encoder, train_pose
     from mt3.sim.perception_data import PerceptionDataConfig, load_or_generate, training_splits
 
     try:
         data = load_or_generate(PerceptionDataConfig(n_per_category=10, views_per_object=32, seed=seed), cache)
         train_views, val_views = training_splits(data)
-        budget = TrainConfig(steps=steps, seed=seed, max_time_s=minutes * 60)
+        budget = {"steps": steps, "seed": seed, "max_time_s": minutes * 60}
         if which == "encoder":
-            result = train_encoder(EncoderTrainConfig(train=budget), out, train_views, val_views, resume=resume)
+            cfg = EncoderTrainConfig()
+            cfg.train = replace(cfg.train, **budget)
+            result = train_encoder(cfg, out, train_views, val_views, resume=resume)
         else:
-            budget = TrainConfig(steps=steps, batch_size=6, lr=1e-3, seed=seed, max_time_s=minutes * 60)
-            result = train_pose(PoseTrainConfig(train=budget), out, train_views, val_views, resume=resume)
+            cfg = PoseTrainConfig()
+            cfg.train = replace(cfg.train, **budget)
+            result = train_pose(cfg, out, train_views, val_views, resume=resume)
     except MT3Error as exc:
         _fail(exc)
     console.print(f"[green]trained[/green] {which}: {result}")

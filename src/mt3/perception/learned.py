@@ -1,12 +1,12 @@
 """Learned perception behind the shared protocols: ``LearnedGeometryEncoder`` (GeometryEncoder) and
-``LearnedPoseEstimator`` (PoseEstimator: regressor initialisation -> generalized ICP -> 4-DoF).
+``LearnedPoseEstimator`` (PoseEstimator: regressor hypotheses -> the registration's symmetric 4-DoF ICP
+and generalized ICP -> 4-DoF).
 
 Both default to the weights shipped in ``mt3/assets`` (no network). Clouds are world frame (N, 3).
 """
 from __future__ import annotations
 
 import hashlib
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -14,11 +14,11 @@ import numpy as np
 import torch
 
 from mt3.errors import ConfigError
-from mt3.geometry import pointcloud, registration, se3
+from mt3.geometry import pointcloud, se3
 from mt3.perception.encoders import ENCODERS
 from mt3.perception.models.occupancy import OccupancyEncoder
 from mt3.perception.models.pose_regressor import PoseRegressor
-from mt3.perception.pose import PoseEstimate, RegistrationConfig, confident_overlap, registration_inputs
+from mt3.perception.pose import RegistrationConfig, RegistrationPoseEstimator
 
 ASSETS = Path(__file__).resolve().parent.parent / "assets"
 DEFAULT_ENCODER_PATH = ASSETS / "geometry_encoder.pt"
@@ -69,12 +69,11 @@ class LearnedGeometryEncoder:
 
 @dataclass
 class LearnedPoseConfig:
-    """``n_hypotheses`` top yaw bins refined by GICP; ``refine=False`` keeps the regressor output.
-    GICP settings, voxel size and confidence thresholds come from ``registration`` (same as the
-    registration baseline, so both fail on the same evidence)."""
+    """``n_hypotheses`` most probable regressor outputs are refined; ``registration`` holds the shared
+    refinement (symmetric 4-DoF ICP, GICP), voxel size and confidence thresholds, so the learned and the
+    analytic estimator differ only in where the candidates come from and fail on the same evidence."""
 
-    n_hypotheses: int = 3
-    refine: bool = True
+    n_hypotheses: int = 1
     registration: RegistrationConfig = field(default_factory=RegistrationConfig)
     seed: int = 0
 
@@ -83,9 +82,10 @@ class LearnedPoseConfig:
             raise ConfigError(f"n_hypotheses must be >= 1, got {self.n_hypotheses}")
 
 
-class LearnedPoseEstimator:
-    """PoseEstimator: learned 4-DoF regressor hypotheses, refined by Open3D generalized ICP
-    (``mt3.geometry.registration.gicp``) and projected to x, y, z, yaw about ``rotation_center``."""
+class LearnedPoseEstimator(RegistrationPoseEstimator):
+    """PoseEstimator: the learned 4-DoF regressor's hypotheses replace the registration's exhaustive
+    yaw search; the shared refinement (symmetric 4-DoF ICP, Open3D generalized ICP, projection to
+    x, y, z, yaw about ``rotation_center``, confidence check) follows. ``regress`` is the regressor alone."""
 
     def __init__(self, model: PoseRegressor | str | Path | None = None, config: LearnedPoseConfig | None = None,
                  device: str = "cpu"):
@@ -93,42 +93,24 @@ class LearnedPoseEstimator:
             model = PoseRegressor.from_pretrained(Path(model) if model is not None else DEFAULT_POSE_PATH, device=device)
         self.model = model.to(device).eval()
         self.device = torch.device(device)
-        self.config = config or LearnedPoseConfig()
+        self.learned = config or LearnedPoseConfig()
+        super().__init__(self.learned.registration)
 
     @torch.no_grad()
     def regress(self, points_demo_world: np.ndarray, points_live_world: np.ndarray, k: int | None = None) -> np.ndarray:
         """Regressor-only T_delta hypotheses (k, 4, 4) float64, most probable first."""
         n = self.model.config.backbone.n_points
-        demo = resample(pointcloud.validate_points(points_demo_world, "points_demo_world"), n, self.config.seed)
-        live = resample(pointcloud.validate_points(points_live_world, "points_live_world"), n, self.config.seed)
+        demo = resample(pointcloud.validate_points(points_demo_world, "points_demo_world"), n, self.learned.seed)
+        live = resample(pointcloud.validate_points(points_live_world, "points_live_world"), n, self.learned.seed)
         f = lambda a: torch.as_tensor(a[None], device=self.device)  # noqa: E731
-        hyp, _ = self.model.hypotheses(f(demo), f(live), k=k or self.config.n_hypotheses)
+        hyp, _ = self.model.hypotheses(f(demo), f(live), k=k or self.learned.n_hypotheses)
         return hyp[0].cpu().numpy()
 
-    def estimate(self, points_demo_world: np.ndarray, points_live_world: np.ndarray,
-                 rotation_center: np.ndarray | None = None) -> PoseEstimate:
-        """T_delta with points_live ~= apply(T_delta, points_demo); raises RegistrationFailed when the
-        best hypothesis' symmetric overlap is below the registration thresholds."""
-        cfg, rc = self.config, self.config.registration
-        t0 = time.perf_counter()
-        center, src, tgt = registration_inputs(points_demo_world, points_live_world, rotation_center, rc.voxel_size)
-        candidates = self.regress(points_demo_world, points_live_world)
-        if cfg.refine:
-            src_o3d, tgt_o3d = registration.prepare(src), registration.prepare(tgt)
-        best: tuple[float, float, np.ndarray] | None = None
-        for init in candidates:
-            T = init
-            if cfg.refine:
-                T = registration.gicp(src_o3d, tgt_o3d, rc.gicp_max_correspondence_distance, init,
-                                      rc.gicp_max_iterations).T_target_source
-            if rc.dof == "4dof":
-                T = se3.project_4dof(T, center)
-            fit, rmse = registration.symmetric_overlap(src, tgt, T, rc.fitness_distance)
-            if best is None or (fit, -rmse) > (best[0], -best[1]):
-                best = (fit, rmse, T)
-        T_delta = best[2]  # type: ignore[index]
-        fitness, rmse = confident_overlap(src, tgt, T_delta, rc)
-        return PoseEstimate(T_delta, fitness, rmse, time.perf_counter() - t0)
+    def propose(self, points_demo_world: np.ndarray, points_live_world: np.ndarray, src: np.ndarray,
+                tgt: np.ndarray, w_src: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """The regressor's top ``n_hypotheses`` as (yaw (K,), t (K, 3)), from the raw clouds (as trained)."""
+        T = self.regress(points_demo_world, points_live_world)
+        return se3.yaw_of(T), T[:, :3, 3]
 
 
 ENCODERS[NAME] = LearnedGeometryEncoder

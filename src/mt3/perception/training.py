@@ -20,21 +20,23 @@ import torch
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from mt3.errors import ConfigError
+from mt3.geometry import symmetry
 from mt3.perception.models.checkpoint import SavableModel, to_jsonable
 from mt3.perception.models.occupancy import OccupancyConfig, OccupancyEncoder, occupancy_loss
-from mt3.perception.models.pose_regressor import (PoseRegressor, PoseRegressorConfig, pose_loss,
-                                                  translation_residual, wrap_angle)
+from mt3.perception.models.pose_regressor import (PoseRegressor, PoseRegressorConfig, PoseTargets, pose_loss,
+                                                  symmetric_targets)
 
 
 class Views(Protocol):
     """What training reads (``PerceptionDataset`` satisfies it): points_world (V,P,3), queries_world
-    (V,Q,3), occupancy (V,Q), T_world_obj (V,4,4), object_index (V,)."""
+    (V,Q,3), occupancy (V,Q), T_world_obj (V,4,4), object_index (V,), symmetry_orders (per object)."""
 
     points_world: np.ndarray
     queries_world: np.ndarray
     occupancy: np.ndarray
     T_world_obj: np.ndarray
     object_index: np.ndarray
+    symmetry_orders: list[int]
 
 
 @dataclass
@@ -68,7 +70,7 @@ class EncoderTrainConfig:
 @dataclass
 class PoseTrainConfig:
     model: PoseRegressorConfig = field(default_factory=PoseRegressorConfig)
-    train: TrainConfig = field(default_factory=lambda: TrainConfig(lr=1e-3, batch_size=6))
+    train: TrainConfig = field(default_factory=lambda: TrainConfig(steps=20000, lr=1e-3, batch_size=8))
 
 
 @dataclass
@@ -148,21 +150,42 @@ def train_encoder(config: EncoderTrainConfig, out: str | Path, train_data: Views
 
 
 # ---------------------------------------------------------------- pose
+@dataclass
+class PoseBatch:
+    """Clouds ``demo`` / ``live`` (B, n, 3) float32 world frame, loss ``targets``, the truth ``T_delta``
+    (B, 4, 4) float64, ``T_world_obj_demo`` (B, 4, 4) and the objects' yaw-symmetry ``orders`` (B,)."""
+
+    demo: torch.Tensor
+    live: torch.Tensor
+    targets: PoseTargets
+    T_delta: np.ndarray
+    T_world_obj_demo: np.ndarray
+    orders: np.ndarray
+
+
 def pose_batch(data: Views, cfg: PoseRegressorConfig, batch: int, rng: np.random.Generator,
-               device: torch.device, pairs: np.ndarray | None = None) -> tuple[torch.Tensor, ...]:
-    """(demo (B,n,3), live (B,n,3), yaw (B,), residual r (B,3), T_delta (B,4,4)) for view pairs of one object."""
+               device: torch.device, pairs: np.ndarray | None = None) -> PoseBatch:
+    """A :class:`PoseBatch` of view pairs of one object each (random, or the given (B, 2) view indices);
+    targets count every yaw-symmetric equivalent of the truth as correct."""
     if pairs is None:
         pairs = random_pairs(data.object_index, batch, rng)
     a, b = pairs[:, 0], pairs[:, 1]
     n = cfg.backbone.n_points
     demo, live = sample_points(data.points_world[a], n, rng), sample_points(data.points_world[b], n, rng)
     T = data.T_world_obj[b] @ np.linalg.inv(data.T_world_obj[a])
-    yaw = np.arctan2(T[:, 1, 0], T[:, 0, 0])
-    T_t = torch.as_tensor(T, dtype=torch.float64)
-    r = translation_residual(T_t, torch.as_tensor(demo.mean(1), dtype=torch.float64),
-                             torch.as_tensor(live.mean(1), dtype=torch.float64))
+    orders = np.asarray(data.symmetry_orders)[data.object_index[a]]
+    turns = [symmetry.equivalent_turns(int(o)) for o in orders]
+    S = max(len(t) for t in turns)
+    T_equiv = np.tile(T[:, None], (1, S, 1, 1))
+    valid = np.zeros((len(a), S), dtype=bool)
+    for i, t in enumerate(turns):
+        T_equiv[i, :len(t)] = symmetry.equivalent_deltas(T[i], data.T_world_obj[a[i]], t)
+        valid[i, :len(t)] = True
+    targets = symmetric_targets(cfg, torch.as_tensor(T_equiv), torch.as_tensor(demo.mean(1), dtype=torch.float64),
+                                torch.as_tensor(live.mean(1), dtype=torch.float64), torch.as_tensor(valid))
     f = lambda x: torch.as_tensor(np.ascontiguousarray(x), dtype=torch.float32, device=device)  # noqa: E731
-    return f(demo), f(live), f(yaw), r.float().to(device), T_t
+    targets = PoseTargets(*(t.to(device) for t in (targets.weight, targets.residual, targets.translation)))
+    return PoseBatch(f(demo), f(live), targets, T, data.T_world_obj[a], orders)
 
 
 def random_pairs(object_index: np.ndarray, batch: int, rng: np.random.Generator) -> np.ndarray:
@@ -177,22 +200,21 @@ def random_pairs(object_index: np.ndarray, batch: int, rng: np.random.Generator)
 
 @torch.no_grad()
 def evaluate_pose(model: PoseRegressor, data: Views, n_pairs: int = 256, seed: int = 1) -> dict[str, float]:
-    """Regressor-only errors on fixed random pairs: median yaw error (deg), median translation error
-    (m, on the cloud centroid) and the rate within 5 deg and 1 cm."""
+    """Regressor-only errors on fixed random pairs against the nearest yaw-symmetric equivalent of the
+    truth: median yaw error (deg), median translation error (m, at the demo cloud centroid), the rate
+    within 5 deg and 1 cm, and within 30 deg."""
     model.eval()
     device = next(model.parameters()).device
     rng = np.random.default_rng(seed)
     pairs = random_pairs(data.object_index, n_pairs, rng)
-    yaw_err, t_err = [], []
+    errs = []
     for chunk in np.array_split(pairs, max(1, math.ceil(n_pairs / 32))):
-        demo, live, yaw, _, T = pose_batch(data, model.config, len(chunk), rng, device, chunk)
-        hyp, _ = model.hypotheses(demo, live, k=1)
-        P = hyp[:, 0].cpu()
-        yaw_err.append(wrap_angle(torch.atan2(P[:, 1, 0], P[:, 0, 0]) - yaw.double().cpu()).abs().numpy())
-        c = demo.double().cpu().mean(1)
-        moved = lambda M: torch.einsum("bij,bj->bi", M[:, :3, :3], c) + M[:, :3, 3]  # noqa: E731
-        t_err.append((moved(P) - moved(T)).norm(dim=-1).numpy())
-    ye, te = np.degrees(np.concatenate(yaw_err)), np.concatenate(t_err)
+        pb = pose_batch(data, model.config, len(chunk), rng, device, chunk)
+        hyp = model.hypotheses(pb.demo, pb.live, k=1)[0][:, 0].cpu().numpy()
+        centroids = pb.demo.double().cpu().mean(1).numpy()
+        errs += [symmetry.symmetric_pose_error(hyp[i], pb.T_delta[i], pb.T_world_obj_demo[i], int(pb.orders[i]),
+                                               centroids[i]) for i in range(len(chunk))]
+    ye, te = np.array(errs).T
     return {"yaw_err_deg_median": float(np.median(ye)), "t_err_m_median": float(np.median(te)),
             "within_5deg_1cm": float(np.mean((ye <= 5) & (te <= 0.01))), "within_30deg": float(np.mean(ye <= 30))}
 
@@ -206,8 +228,8 @@ def train_pose(config: PoseTrainConfig, out: str | Path, train_data: Views,
     model = PoseRegressor(config.model).to(device)
 
     def step(rng: np.random.Generator) -> dict[str, torch.Tensor]:
-        demo, live, yaw, r, _ = pose_batch(train_data, config.model, tc.batch_size, rng, device)
-        return pose_loss(config.model, model(demo, live), yaw, r)
+        pb = pose_batch(train_data, config.model, tc.batch_size, rng, device)
+        return pose_loss(config.model, model(pb.demo, pb.live), pb.targets)
 
     def evaluate() -> dict[str, float]:
         return {f"{name}/{k}": v for name, d in (val_data or {}).items() for k, v in evaluate_pose(model, d).items()}

@@ -3,7 +3,8 @@
 Each *view* is one object (procedural instance or robosuite mesh object) placed at a random task-space
 pose (yaw in [-pi, pi)), rendered as a partial single-view cloud with segmentation and depth noise,
 plus labelled query points for the occupancy of the FULL object (world frame). Pairs of views of the
-same object give relative 4-DoF targets: T_delta = T_world_obj_live @ inv(T_world_obj_demo).
+same object give relative 4-DoF targets: T_delta = T_world_obj_live @ inv(T_world_obj_demo); each object's
+yaw-symmetry order (``mt3.geometry.symmetry``, measured on its surface) says which other T_delta are as right.
 Splits: "train" (seen instances of training categories), "val_instance" (unseen instances of
 training categories) and "val_category" (every instance of the held-out categories).
 """
@@ -23,6 +24,7 @@ from scipy.spatial import ConvexHull
 
 from mt3.errors import ConfigError, SimError
 from mt3.geometry import pointcloud
+from mt3.geometry.symmetry import yaw_symmetry_order
 from mt3.sim import assets, objects
 from mt3.sim.camera import CameraConfig, CameraRenderer, DepthNoise, mujoco_camera_quat_wxyz
 from mt3.sim.scene import TABLE_HEIGHT, TASK_SPACE_XY_HI, TASK_SPACE_XY_LO
@@ -106,6 +108,7 @@ class PerceptionDataConfig:
     mask_noise_px: int = 2
     pixel_dropout: float = 0.05
     min_points: int = 64
+    symmetry_tolerance_m: float = 0.004  # surface deviation under which a yaw turn counts as a symmetry
 
     def __post_init__(self) -> None:
         self.val_categories = tuple(self.val_categories)
@@ -125,7 +128,8 @@ class PerceptionDataConfig:
 class PerceptionDataset:
     """V views: ``points_world`` (V, P, 3) float32 partial clouds, ``queries_world`` (V, Q, 3) float32,
     ``occupancy`` (V, Q) bool (full object), ``T_world_obj`` (V, 4, 4) float64, ``object_index`` (V,)
-    into ``object_ids`` / ``categories`` / ``splits`` (per object: one of SPLITS)."""
+    into ``object_ids`` / ``categories`` / ``splits`` (per object: one of SPLITS) / ``symmetry_orders``
+    (per object: yaw-symmetry order, 0 = any yaw, 1 = none)."""
 
     points_world: np.ndarray
     queries_world: np.ndarray
@@ -135,6 +139,7 @@ class PerceptionDataset:
     object_ids: list[str] = field(default_factory=list)
     categories: list[str] = field(default_factory=list)
     splits: list[str] = field(default_factory=list)
+    symmetry_orders: list[int] = field(default_factory=list)
 
     def __len__(self) -> int:
         return int(self.points_world.shape[0])
@@ -146,7 +151,7 @@ class PerceptionDataset:
         keep = np.array([self.splits[i] == split for i in self.object_index], dtype=bool)
         return PerceptionDataset(self.points_world[keep], self.queries_world[keep], self.occupancy[keep],
                                  self.T_world_obj[keep], self.object_index[keep], self.object_ids,
-                                 self.categories, self.splits)
+                                 self.categories, self.splits, self.symmetry_orders)
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)
@@ -154,15 +159,18 @@ class PerceptionDataset:
         np.savez_compressed(path, points_world=self.points_world, queries_world=self.queries_world,
                             occupancy=self.occupancy, T_world_obj=self.T_world_obj, object_index=self.object_index,
                             meta=np.array(json.dumps({"object_ids": self.object_ids, "categories": self.categories,
-                                                      "splits": self.splits})))
+                                                      "splits": self.splits, "symmetry_orders": self.symmetry_orders})))
         return path
 
     @classmethod
     def load(cls, path: str | Path) -> "PerceptionDataset":
         with np.load(Path(path)) as f:
             meta = json.loads(str(f["meta"]))
+            if "symmetry_orders" not in meta:
+                raise ConfigError(f"{path} predates symmetry labels; delete it to regenerate")
             return cls(f["points_world"], f["queries_world"], f["occupancy"], f["T_world_obj"],
-                       f["object_index"], meta["object_ids"], meta["categories"], meta["splits"])
+                       f["object_index"], meta["object_ids"], meta["categories"], meta["splits"],
+                       meta["symmetry_orders"])
 
 
 def object_split(source: ObjectSource, val_categories: tuple[str, ...]) -> str:
@@ -184,10 +192,12 @@ def generate(config: PerceptionDataConfig, sources: list[ObjectSource] | None = 
         raise ConfigError("no object sources to render")
     camera = config_camera(config)
     cols: dict[str, list] = {k: [] for k in ("points", "queries", "occ", "T", "idx")}
+    orders = []
     for i, src in enumerate(sources):
         rng = np.random.default_rng([config.seed, i])
         scene = _ObjectScene(src, camera)
         try:
+            orders.append(scene.symmetry_order(config.symmetry_tolerance_m))
             for _ in range(config.views_per_object):
                 pts, q, occ, T = scene.sample_view(config, rng)
                 for k, v in zip(("points", "queries", "occ", "T", "idx"), (pts, q, occ, T, i)):
@@ -199,7 +209,7 @@ def generate(config: PerceptionDataConfig, sources: list[ObjectSource] | None = 
     return PerceptionDataset(np.stack(cols["points"]), np.stack(cols["queries"]), np.stack(cols["occ"]),
                              np.stack(cols["T"]), np.asarray(cols["idx"], dtype=np.int64),
                              [s.id for s in sources], [s.category for s in sources],
-                             [object_split(s, config.val_categories) for s in sources])
+                             [object_split(s, config.val_categories) for s in sources], orders)
 
 
 def training_splits(data: PerceptionDataset) -> tuple[PerceptionDataset, dict[str, PerceptionDataset]]:
@@ -283,6 +293,20 @@ class _ObjectScene:
             out |= _inside_geom(int(self.model.geom_type[g]), self.model.geom_size[g], local, self.hulls.get(int(g)))
         return out
 
+    def surface_obj(self, spacing_m: float = 0.002) -> np.ndarray:
+        """Dense sample (N, 3) of the object's surface in its own frame: the boundary cells of a
+        ``spacing_m`` occupancy grid (meshes by their convex hull)."""
+        self.set_pose(np.eye(4))
+        box = self.world_aabb()
+        axes = [np.arange(lo - spacing_m, hi + 2 * spacing_m, spacing_m) for lo, hi in zip(box[0], box[1])]
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1)
+        inside = self.inside(grid.reshape(-1, 3)).reshape(grid.shape[:3])
+        return grid[inside & ~ndimage.binary_erosion(inside)]
+
+    def symmetry_order(self, tolerance_m: float) -> int:
+        """Yaw-symmetry order of the object about its z axis (0 = any yaw, 1 = none)."""
+        return yaw_symmetry_order(self.surface_obj(), tolerance_m)
+
     def random_pose(self, rng: np.random.Generator, yaw: float | None = None) -> np.ndarray:
         """T_world_obj (4, 4) on the table at a random task-space xy (and random yaw unless given)."""
         lo = np.array(TASK_SPACE_XY_LO) + min(self.radius, 0.15)
@@ -329,13 +353,16 @@ class _ObjectScene:
 @dataclass
 class ViewPair:
     """Two partial views of one object: ``points_demo`` / ``points_live`` (N_i, 3) float32 world frame
-    (full resolution, not resampled) and the truth ``T_delta`` (4, 4): live ≈ apply(T_delta, demo)."""
+    (full resolution, not resampled), the truth ``T_delta`` (4, 4): live ≈ apply(T_delta, demo), the
+    object's demo pose ``T_world_obj_demo`` (4, 4) and its yaw-symmetry order (0 = any yaw, 1 = none)."""
 
     object_id: str
     split: str
     points_demo: np.ndarray
     points_live: np.ndarray
     T_delta: np.ndarray
+    T_world_obj_demo: np.ndarray
+    symmetry_order: int
 
 
 def generate_pairs(config: PerceptionDataConfig, sources: list[ObjectSource], pairs_per_object: int,
@@ -346,12 +373,13 @@ def generate_pairs(config: PerceptionDataConfig, sources: list[ObjectSource], pa
         rng = np.random.default_rng([config.seed, 7919, i])
         scene = _ObjectScene(src, config_camera(config))
         try:
+            order = scene.symmetry_order(config.symmetry_tolerance_m)
             for _ in range(pairs_per_object):
                 demo, T_demo = scene.render_random(config, rng)
                 yaw = np.arctan2(T_demo[1, 0], T_demo[0, 0]) + rng.uniform(-max_yaw, max_yaw)
                 live, T_live = scene.render_random(config, rng, yaw=yaw)
                 out.append(ViewPair(src.id, object_split(src, config.val_categories), demo.astype(np.float32),
-                                    live.astype(np.float32), T_live @ np.linalg.inv(T_demo)))
+                                    live.astype(np.float32), T_live @ np.linalg.inv(T_demo), T_demo, order))
         finally:
             scene.close()
     return out

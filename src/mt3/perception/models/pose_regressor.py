@@ -138,23 +138,56 @@ def compose_delta(yaw: Tensor, c_demo: Tensor, c_live: Tensor, r: Tensor) -> Ten
 
 
 def pose_targets(config: PoseRegressorConfig, yaw: Tensor) -> tuple[Tensor, Tensor]:
-    """True relative yaw (B,) -> (bin index (B,) long, residual (B,) in bin widths)."""
+    """True relative yaw (...,) -> (bin index (...,) long, residual (...,) in bin widths)."""
     u = (wrap_angle(yaw) + math.pi) / config.bin_width
     idx = u.floor().long().clamp_(0, config.n_yaw_bins - 1)
     return idx, u - idx.to(u.dtype) - 0.5
 
 
-def pose_loss(config: PoseRegressorConfig, out: PoseOutput, yaw: Tensor, translation: Tensor) -> dict[str, Tensor]:
-    """Losses for true relative ``yaw`` (B,) and translation residual r (B, 3) m: yaw bin cross entropy,
-    smooth-L1 yaw residual and translation (in units of translation_scale), both on the true bin."""
-    idx, res = pose_targets(config, yaw)
-    ce = F.cross_entropy(out.yaw_logits, idx)
-    pred_res = torch.gather(out.yaw_residual, 1, idx.unsqueeze(1)).squeeze(1)
-    res_loss = F.smooth_l1_loss(pred_res, res.to(pred_res.dtype), beta=0.1)
-    pred_t = torch.gather(out.translation, 1, idx.view(-1, 1, 1).expand(-1, 1, 3)).squeeze(1)
-    t_loss = F.smooth_l1_loss(pred_t / config.translation_scale,
-                              translation.to(pred_t.dtype) / config.translation_scale)
-    return {"loss": ce + res_loss + t_loss, "yaw_ce": ce, "yaw_residual": res_loss, "translation": t_loss}
+@dataclass
+class PoseTargets:
+    """Per yaw bin: ``weight`` (B, K) target probability (uniform over the bins holding a correct
+    answer), ``residual`` (B, K) within-bin yaw residual and ``translation`` (B, K, 3) residual r (m) of
+    the correct answer in that bin (zero where the weight is zero)."""
+
+    weight: Tensor
+    residual: Tensor
+    translation: Tensor
+
+
+def symmetric_targets(config: PoseRegressorConfig, T_equiv: Tensor, c_demo: Tensor, c_live: Tensor,
+                      valid: Tensor | None = None) -> PoseTargets:
+    """Targets from every correct T_delta of each pair: ``T_equiv`` (B, S, 4, 4) (the truth and its
+    symmetric equivalents, ``valid`` (B, S) marks real ones), cloud centroids (B, 3). Each bin holding
+    a correct yaw is a target; its residuals are those of the correct answer nearest the bin centre."""
+    b, s = T_equiv.shape[:2]
+    valid = torch.ones(b, s, dtype=torch.bool, device=T_equiv.device) if valid is None else valid
+    idx, res = pose_targets(config, torch.atan2(T_equiv[..., 1, 0], T_equiv[..., 0, 0]))
+    r = translation_residual(T_equiv.reshape(b * s, 4, 4), c_demo.repeat_interleave(s, 0),
+                             c_live.repeat_interleave(s, 0)).reshape(b, s, 3)
+    bins = torch.arange(config.n_yaw_bins, device=T_equiv.device)
+    hit = (idx.unsqueeze(-1) == bins) & valid.unsqueeze(-1)  # (B, S, K)
+    pick = torch.where(hit, res.abs().unsqueeze(-1), torch.full_like(hit, math.inf, dtype=res.dtype)).argmin(1)
+    present = hit.any(1)
+    weight = present.to(res.dtype) / present.sum(1, keepdim=True).clamp(min=1)
+    residual = torch.gather(res, 1, pick) * present
+    translation = torch.gather(r, 1, pick.unsqueeze(-1).expand(-1, -1, 3)) * present.unsqueeze(-1)
+    return PoseTargets(weight.float(), residual.float(), translation.float())
+
+
+def pose_loss(config: PoseRegressorConfig, out: PoseOutput, targets: PoseTargets) -> dict[str, Tensor]:
+    """Soft yaw-bin cross entropy against ``targets.weight`` (``yaw_kl`` = its excess over the target's
+    entropy, 0 when perfect), smooth-L1 yaw residual and translation (in units of translation_scale),
+    averaged over the target bins."""
+    w = targets.weight.to(out.yaw_logits.dtype)
+    ce = -(w * out.yaw_logits.log_softmax(-1)).sum(-1).mean()
+    entropy = -(w * w.clamp(min=1e-12).log()).sum(-1).mean()
+    res_loss = (F.smooth_l1_loss(out.yaw_residual, targets.residual, beta=0.1, reduction="none") * w).sum(-1).mean()
+    ts = config.translation_scale
+    t_err = F.smooth_l1_loss(out.translation / ts, targets.translation / ts, reduction="none").mean(-1)
+    t_loss = (t_err * w).sum(-1).mean()
+    return {"loss": ce + res_loss + t_loss, "yaw_ce": ce, "yaw_kl": ce - entropy, "yaw_residual": res_loss,
+            "translation": t_loss}
 
 
 def translation_residual(T_delta: Tensor, c_demo: Tensor, c_live: Tensor) -> Tensor:
