@@ -105,3 +105,22 @@ def test_policy_runs_on_any_robot(mt3: MT3) -> None:
     closes = [i for i, (kind, _) in enumerate(robot.trace) if kind == "close"]
     assert len(closes) == 1 and robot.grip == 1.0
     assert se3.translation_distance(robot.ee_pose(), T_true @ demo.T_world_ee[-1]) < 0.012
+
+
+def test_components_by_name() -> None:
+    """Perception components can be named (configs, CLI); unknown names fail with the choices."""
+    import pytest
+
+    from mt3.api import default_components
+    from mt3.errors import ConfigError
+    from mt3.eval.runner import BenchConfig
+    from mt3.perception.learned import LearnedGeometryEncoder, LearnedPoseEstimator
+    from mt3.perception.pose import RegistrationPoseEstimator
+
+    parts = default_components("learned", "learned")
+    assert isinstance(parts["encoder"], LearnedGeometryEncoder) and isinstance(parts["estimator"], LearnedPoseEstimator)
+    assert isinstance(default_components()["estimator"], RegistrationPoseEstimator)
+    with pytest.raises(ConfigError, match="voxel, learned"):
+        default_components("pointnet")
+    with pytest.raises(ConfigError, match="registration, learned"):
+        BenchConfig(estimator="icp")

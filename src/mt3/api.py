@@ -15,19 +15,36 @@ from mt3.policies.base import Plan, PhasedPolicy
 from mt3.robot.protocol import Observation
 
 
+#: Named geometry encoders and pose estimators ("module:class"), for configs and the CLI.
+ENCODER_CHOICES: dict[str, str] = {"voxel": "mt3.perception.encoders:VoxelOccupancyEncoder",
+                                   "learned": "mt3.perception.learned:LearnedGeometryEncoder"}
+ESTIMATOR_CHOICES: dict[str, str] = {"registration": "mt3.perception.pose:RegistrationPoseEstimator",
+                                     "learned": "mt3.perception.learned:LearnedPoseEstimator"}
+DEFAULT_ENCODER, DEFAULT_ESTIMATOR = "voxel", "registration"
+
+
+def _named(kind: str, choices: dict[str, str], value: Any) -> Any:
+    """`value` itself, or a fresh instance of the component it names."""
+    if not isinstance(value, str):
+        return value
+    if value not in choices:
+        from mt3.errors import ConfigError
+
+        raise ConfigError(f"unknown {kind} {value!r}; choose one of {', '.join(choices)}")
+    import importlib
+
+    module, cls = choices[value].split(":")
+    return getattr(importlib.import_module(module), cls)()
+
+
 def default_components(encoder: Any = None, estimator: Any = None, segmenter: Any = None) -> dict[str, Any]:
-    """The default geometry encoder, pose estimator and segmenter, filling in any left None.
+    """The geometry encoder, pose estimator and segmenter: each given object is kept, a name from
+    ENCODER_CHOICES / ESTIMATOR_CHOICES is built, None gets the default.
 
-    This is the single place the defaults are chosen (swap the learned encoder in here).
+    This is the single place the defaults are chosen.
     """
-    if encoder is None:
-        from mt3.perception.encoders import VoxelOccupancyEncoder
-
-        encoder = VoxelOccupancyEncoder()
-    if estimator is None:
-        from mt3.perception.pose import RegistrationPoseEstimator
-
-        estimator = RegistrationPoseEstimator()
+    encoder = _named("encoder", ENCODER_CHOICES, DEFAULT_ENCODER if encoder is None else encoder)
+    estimator = _named("pose estimator", ESTIMATOR_CHOICES, DEFAULT_ESTIMATOR if estimator is None else estimator)
     if segmenter is None:
         from mt3.perception.segmentation import GroundTruthSegmenter
 

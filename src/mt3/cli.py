@@ -68,6 +68,8 @@ def bench(
     name: Optional[str] = typer.Option(None, help="Run name (default: the preset name)."),
     out: str = typer.Option("runs", help="Parent directory of the run directory."),
     checkpoint: list[str] = typer.Option([], help="METHOD=DIR of a trained BC policy (repeatable)."),
+    encoder: str = typer.Option("voxel", help="Geometry encoder of the retrieving methods: voxel or learned."),
+    estimator: str = typer.Option("registration", help="Pose estimator of mt3 and ret-bc: registration or learned."),
 ) -> None:
     """Record one demo per task, teach MT3 (and any other method), evaluate on fresh scenes, write a report."""
     from mt3.eval.runner import preset, run_bench
@@ -76,7 +78,8 @@ def bench(
         config = preset(suite, name=name or suite, methods=_csv(methods), skills=_csv(skills),
                         n_instances=instances, rollouts=rollouts, demos_per_task=demos_per_task,
                         yaw_range_deg=yaw, seed=seed, out=out, depth_noise=depth_noise, max_steps=max_steps,
-                        checkpoints=dict(c.split("=", 1) for c in checkpoint) or None)
+                        checkpoints=dict(c.split("=", 1) for c in checkpoint) or None, encoder=encoder,
+                        estimator=estimator)
         run_dir = run_bench(config, progress=rich_progress)
     except MT3Error as exc:
         _fail(exc)

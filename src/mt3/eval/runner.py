@@ -44,6 +44,8 @@ class BenchConfig:
     demo_attempts: int = 3
     out: str = "runs"
     checkpoints: dict[str, str] = field(default_factory=dict)  # BC method -> trained checkpoint dir
+    encoder: str = "voxel"  # geometry encoder of every retrieving method (mt3.api.ENCODER_CHOICES)
+    estimator: str = "registration"  # pose estimator of MT3 and Ret-BC (mt3.api.ESTIMATOR_CHOICES)
 
     def __post_init__(self) -> None:
         from mt3.policies.registry import METHODS
@@ -57,6 +59,11 @@ class BenchConfig:
                 raise ConfigError(f"BenchConfig.{key} must be >= 1, got {getattr(self, key)}")
         if self.skills is not None:
             self.skills = tuple(self.skills)
+        from mt3.api import ENCODER_CHOICES, ESTIMATOR_CHOICES
+
+        for key, choices in (("encoder", ENCODER_CHOICES), ("estimator", ESTIMATOR_CHOICES)):
+            if getattr(self, key) not in choices:
+                raise ConfigError(f"BenchConfig.{key}={getattr(self, key)!r}; choose one of {', '.join(choices)}")
 
     def suite_config(self):
         from mt3.sim.tasks import SuiteConfig
@@ -90,12 +97,13 @@ ProgressFn = Callable[[str, int], Any]  # (phase description, total) -> context 
 
 
 def record_demos(suite, tasks, store, demos_per_task: int, attempts: int, advance: Callable[[], None],
-                 depth_noise: bool = True) -> list[dict]:
-    """Record `demos_per_task` scripted demos per task (retrying rejected scenes) into `store`."""
+                 depth_noise: bool = True, encoder: Any = None) -> list[dict]:
+    """Record `demos_per_task` scripted demos per task (retrying rejected scenes) into `store`,
+    embedded with `encoder` (default: mt3.api's)."""
     from mt3.api import MT3
     from mt3.sim.demonstrator import record_demo
 
-    teacher = MT3(store)
+    teacher = MT3(store, encoder=encoder)
     log = []
     for task in tasks:
         for k in range(demos_per_task):
@@ -155,6 +163,7 @@ def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps:
 
 def run_bench(config: BenchConfig, progress: ProgressFn | None = None) -> Path:
     """Run the whole benchmark; return the run directory."""
+    from mt3.api import default_components
     from mt3.data.store import DemoStore
     from mt3.policies.registry import make_policy
     from mt3.sim.tasks import TaskSuite
@@ -170,10 +179,12 @@ def run_bench(config: BenchConfig, progress: ProgressFn | None = None) -> Path:
             shutil.rmtree(run_dir / stale)
     run_dir.mkdir(parents=True, exist_ok=True)
     store = DemoStore(run_dir / "store")
+    parts = default_components(config.encoder, config.estimator)
+    perception = {"encoder": parts["encoder"], "estimator": parts["estimator"]}
     started = time.time()
     with progress("recording demos", len(seen) * config.demos_per_task) as bar:
         demo_log = record_demos(suite, seen, store, config.demos_per_task, config.demo_attempts, bar.advance,
-                                config.depth_noise)
+                                config.depth_noise, encoder=parts["encoder"])
     checkpoints = dict(config.checkpoints)
     untrained = [m for m in config.methods if m != "mt3" and m not in checkpoints]
     if untrained:  # BC baselines learn from the same demos, with the small default recipe
@@ -183,7 +194,7 @@ def run_bench(config: BenchConfig, progress: ProgressFn | None = None) -> Path:
         checkpoints.update({m: str(path) for m, path in trained.items()})
     records: list[dict[str, Any]] = []
     for method in config.methods:
-        policy = make_policy(method, store, checkpoint=checkpoints.get(method))
+        policy = make_policy(method, store, checkpoint=checkpoints.get(method), **perception)
         with progress(f"evaluating {method}", len(suite) * config.rollouts) as bar:
             for task in suite:
                 for k in range(config.rollouts):

@@ -263,17 +263,20 @@ def _phases(method: str, checkpoint: Any, segmenter: Any, embedder: Any, rollout
 
 
 def make_mtact(store: Any, *, checkpoint: Any = None, segmenter: Any = None, embedder: Any = None,
-               rollout: Any = None, device: str = "cpu") -> BCPolicy:
-    """MT-ACT+: one BC policy over whole trajectories (alignment + interaction). `store` is unused at
-    test time (BC keeps no demos); accepted for the shared factory signature."""
+               encoder: Any = None, estimator: Any = None, rollout: Any = None, device: str = "cpu") -> BCPolicy:
+    """MT-ACT+: one BC policy over whole trajectories (alignment + interaction). `store`, `encoder` and
+    `estimator` are unused (BC keeps no demos and retrieves nothing); accepted for the shared factory
+    signature."""
     seg = _components(segmenter=segmenter)["segmenter"]
     phases, r = _phases("mtact", checkpoint, seg, embedder, rollout, device)
     return BCPolicy("mtact", phases["policy"], closed_loop=r.cloud_update == "every_step")
 
 
 def make_bc_bc(store: Any, *, checkpoint: Any = None, segmenter: Any = None, embedder: Any = None,
-               rollout: Any = None, device: str = "cpu") -> PhasedPolicy:
-    """BC-BC: BC alignment then BC interaction (two separately trained policies)."""
+               encoder: Any = None, estimator: Any = None, rollout: Any = None,
+               device: str = "cpu") -> PhasedPolicy:
+    """BC-BC: BC alignment then BC interaction (two separately trained policies); `encoder` and
+    `estimator` are unused (nothing is retrieved)."""
     seg = _components(segmenter=segmenter)["segmenter"]
     phases, r = _phases("bc-bc", checkpoint, seg, embedder, rollout, device)
     return PhasedPolicy("bc-bc", phases["alignment"], phases["interaction"],
@@ -281,10 +284,10 @@ def make_bc_bc(store: Any, *, checkpoint: Any = None, segmenter: Any = None, emb
 
 
 def make_bc_ret(store: Any, *, checkpoint: Any = None, segmenter: Any = None, encoder: Any = None,
-                embedder: Any = None, rollout: Any = None, device: str = "cpu", k: int = 5,
+                estimator: Any = None, embedder: Any = None, rollout: Any = None, device: str = "cpu", k: int = 5,
                 **matcher_options: Any) -> PhasedPolicy:
     """BC-Ret: BC alignment, then the retrieved demo's interaction replayed from the pose reached
-    (retrieval runs when the interaction starts, from the episode's object cloud)."""
+    (retrieval runs when the interaction starts, from the episode's object cloud; `estimator` unused)."""
     from mt3.policies.retrieval_phases import ReplayInteraction, RetrievalStep
     from mt3.retrieval.hierarchical import HierarchicalRetriever
 
