@@ -1,5 +1,7 @@
-"""Pose accuracy of three estimators on rendered view pairs: registration only, regressor only, and
-regressor + GICP (the LearnedPoseEstimator), for relative yaw within +-45 deg and +-180 deg.
+"""Pose accuracy of the estimators on rendered view pairs, for relative yaw within +-45 deg and +-180 deg:
+registration only (RegistrationPoseEstimator: exhaustive yaw search, symmetric 4-DoF ICP, GICP),
+regressor only, and regressor + GICP (LearnedPoseEstimator). Both refined estimators refuse through
+the same overlap check (a refusal counts as a miss).
 
 Run: `MUJOCO_GL=egl .venv/bin/python benchmarks/pose_accuracy.py` (about 3-6 min on 2 CPU cores).
 
@@ -99,9 +101,9 @@ def main(argv: list[str] | None = None) -> dict:
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     learned = LearnedPoseEstimator(args.regressor)
-    registration = RegistrationPoseEstimator()
+    analytic = RegistrationPoseEstimator()
     estimators = {
-        "registration only": lambda d, l: registration.estimate(d, l).T_delta,
+        "registration only": lambda d, l: analytic.estimate(d, l).T_delta,
         "regressor only": lambda d, l: learned.regress(d, l, k=1)[0],
         "regressor + GICP": lambda d, l: learned.estimate(d, l).T_delta,
     }

@@ -7,7 +7,8 @@ For every procedural instance (10 per category by default; index 4 and 9 are uns
 views at random task-space poses (yaw +-180 deg) with a data seed the encoder never trained on.
 Each query retrieves, among the demo views of its own category (what language matching leaves),
 the one with the highest cosine similarity. Reported per split: how often the retrieved demo is of
-(a) the same instance and (b) within 30 deg yaw of the query (and both), plus encode time per call.
+(a) the same instance and (b) within 30 deg yaw of the query, modulo the query object's yaw symmetry
+(`mt3.geometry.symmetry`: any yaw of a bowl, 90 deg turns of a square peg), and both; plus encode time.
 """
 from __future__ import annotations
 
@@ -22,13 +23,11 @@ import torch
 from rich.console import Console
 from rich.table import Table
 
+from mt3.geometry import se3
+from mt3.geometry.symmetry import yaw_difference
 from mt3.perception.encoders import VoxelOccupancyEncoder
 from mt3.perception.learned import DEFAULT_ENCODER_PATH, LearnedGeometryEncoder
 from mt3.sim.perception_data import PerceptionDataConfig, generate, procedural_sources
-
-
-def yaw_of(T: np.ndarray) -> np.ndarray:
-    return np.arctan2(T[..., 1, 0], T[..., 0, 0])
 
 
 def evaluate(encoder, data, store_views: int) -> dict[str, dict[str, float]]:
@@ -41,12 +40,12 @@ def evaluate(encoder, data, store_views: int) -> dict[str, dict[str, float]]:
     is_store = view_no < store_views
     cat = np.array([data.categories[o] for o in obj])
     split = np.array([data.splits[o] for o in obj])
-    yaw = yaw_of(data.T_world_obj)
+    yaw = se3.yaw_of(data.T_world_obj)
     rows: dict[str, list[tuple[bool, bool]]] = {}
     for q in np.flatnonzero(~is_store):
         cand = np.flatnonzero(is_store & (cat == cat[q]))
         best = cand[np.argmax(emb[cand] @ emb[q])]
-        dyaw = abs((yaw[best] - yaw[q] + np.pi) % (2 * np.pi) - np.pi)
+        dyaw = yaw_difference(yaw[best], yaw[q], data.symmetry_orders[obj[q]])
         rows.setdefault(split[q], []).append((obj[best] == obj[q], dyaw <= np.radians(30)))
     rows["all"] = [r for k in list(rows) for r in rows[k]]
     out = {}

@@ -1,5 +1,5 @@
-"""Pose regressor: target encoding (symmetric equivalents included), hypotheses compose to T_delta,
-overfits one batch, round trip."""
+"""Pose regressor: yaw equivariance, target encoding (symmetric equivalents included), hypotheses
+compose to T_delta, overfits one batch, round trip, training on views."""
 from __future__ import annotations
 
 import math
@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 import torch
 
-from mt3.perception.models.pointnet2 import PointNet2Config
 from mt3.geometry import symmetry
 from mt3.perception.models.pose_regressor import (PoseRegressor, PoseRegressorConfig, compose_delta,
                                                   pose_loss, pose_targets, symmetric_targets,
@@ -18,8 +17,8 @@ from mt3.perception.models.pose_regressor import (PoseRegressor, PoseRegressorCo
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
 
 
-TINY = PointNet2Config(n_points=128, sa_npoints=(32, 8), sa_radii=(0.3, 0.8), sa_nsamples=(8, 8),
-                       sa_mlps=((16, 32), (32, 64)), global_dim=64)
+TINY = dict(n_yaw_bins=12, radial_bins=4, height_bins=4, n_points=128, widths=(16, 16), kernels=(3, 3),
+            feature_dim=8)
 
 
 def rotz(yaw: float) -> np.ndarray:
@@ -50,12 +49,27 @@ def pair_batch(rng: np.random.Generator, yaws: list[float]):
     return f(demos), f(lives), torch.as_tensor(np.asarray(Ts))
 
 
+def test_logits_turn_with_the_live_cloud():
+    """Turning the live cloud by one bin about its centroid axis shifts every yaw score by one bin."""
+    torch.manual_seed(0)
+    model = PoseRegressor(PoseRegressorConfig(**TINY)).eval()
+    rng = np.random.default_rng(1)
+    demo = torch.as_tensor(l_shape(rng, 128) + [0.5, 0.1, -0.1], dtype=torch.float64)[None]
+    live = torch.as_tensor(l_shape(rng, 128) + [0.6, -0.1, -0.1], dtype=torch.float64)[None]
+    c = live.mean(1, keepdim=True)
+    turned = (live - c) @ torch.as_tensor(rotz(model.config.bin_width)).T + c
+    with torch.no_grad():
+        model.double()
+        a, b = model(demo, live).yaw_logits, model(demo, turned).yaw_logits
+    assert torch.allclose(torch.roll(a, 1, dims=1), b, atol=1e-6) and not torch.allclose(a, b, atol=1e-3)
+
+
 def test_targets_and_compose_round_trip():
-    cfg = PoseRegressorConfig(backbone=TINY, n_yaw_bins=12)
+    cfg = PoseRegressorConfig(**TINY)
     yaw = torch.tensor([-math.pi, -0.1, 0.0, 1.0, 3.1])
     idx, res = pose_targets(cfg, yaw)
-    back = -math.pi + (idx.float() + 0.5 + res) * cfg.bin_width
-    assert torch.allclose(back, yaw, atol=1e-5) and res.abs().max() <= 0.5
+    back = torch.remainder((idx.float() + res) * cfg.bin_width + math.pi, 2 * math.pi) - math.pi
+    assert torch.allclose(back, yaw, atol=1e-5) and res.abs().max() <= 0.5 and idx.tolist()[2] == 0
     rng = np.random.default_rng(0)
     _, _, T = pair_batch(rng, [0.7, -2.0])
     c_demo, c_live = torch.rand(2, 3, dtype=torch.float64), torch.rand(2, 3, dtype=torch.float64)
@@ -67,7 +81,7 @@ def test_targets_and_compose_round_trip():
 def test_symmetric_targets_spread_over_equivalent_bins():
     """A 4-fold symmetric object: four target bins of weight 1/4, each composing to a correct T_delta;
     an asymmetric one: one bin with the exact residuals."""
-    cfg = PoseRegressorConfig(backbone=TINY, n_yaw_bins=12)
+    cfg = PoseRegressorConfig(**TINY)
     T_obj = np.eye(4)
     T_obj[:3, :3], T_obj[:3, 3] = rotz(0.3), [0.6, 0.1, -0.1]
     T = np.eye(4)
@@ -78,7 +92,7 @@ def test_symmetric_targets_spread_over_equivalent_bins():
     tg = symmetric_targets(cfg, four, c_demo, c_live)
     bins = torch.nonzero(tg.weight[0]).flatten()
     assert len(bins) == 4 and torch.allclose(tg.weight[0, bins], torch.full((4,), 0.25))
-    centres = -math.pi + (bins.double() + 0.5 + tg.residual[0, bins].double()) * cfg.bin_width
+    centres = (bins.double() + tg.residual[0, bins].double()) * cfg.bin_width
     Ts = compose_delta(centres[None], c_demo, c_live, tg.translation[0, bins].double()[None])[0]
     for Tk in Ts.numpy():  # each target bin's answer puts the object exactly where an equivalent does
         assert min(np.abs(Tk - E).max() for E in four[0].numpy()) < 1e-5
@@ -93,11 +107,11 @@ def test_tiny_regressor_overfits_one_batch(tmp_path):
     rng = np.random.default_rng(0)
     yaws = [-2.5, -1.2, -0.3, 0.4, 1.3, 2.8]
     demo, live, T = pair_batch(rng, yaws)
-    cfg = PoseRegressorConfig(backbone=TINY, n_yaw_bins=12, fusion_widths=(64,))
+    cfg = PoseRegressorConfig(**TINY)
     model = PoseRegressor(cfg)
     opt = torch.optim.Adam(model.parameters(), lr=3e-3)
     targets = symmetric_targets(cfg, T.unsqueeze(1), demo.double().mean(1), live.double().mean(1))
-    for _ in range(100):
+    for _ in range(300):
         losses = pose_loss(cfg, model(demo, live), targets)
         opt.zero_grad()
         losses["loss"].backward()
@@ -131,7 +145,7 @@ def test_learned_estimator_refines_hypotheses_with_gicp():
     T[:3, :3] = rotz(2.2)
     T[:3, 3] = [0.6, -0.1, -0.1] - rotz(2.2) @ [0.55, 0.05, -0.1]
     live = (demo @ T[:3, :3].T + T[:3, 3]).astype(np.float32)
-    cfg = PoseRegressorConfig(backbone=TINY, n_yaw_bins=12)
+    cfg = PoseRegressorConfig(**TINY)
     est = LearnedPoseEstimator(PoseRegressor(cfg), LearnedPoseConfig(n_hypotheses=12))
     result = est.estimate(demo, live)
     assert np.abs(result.T_delta - T).max() < 2e-3 and result.fitness > 0.9
@@ -161,7 +175,7 @@ def test_train_pose_runs_on_views_with_symmetry_orders(tmp_path):
             idx.append(o)
     views = SimpleNamespace(points_world=np.asarray(pts, np.float32), T_world_obj=np.asarray(Ts),
                             object_index=np.asarray(idx), symmetry_orders=[1, 4])
-    cfg = PoseTrainConfig(model=PoseRegressorConfig(backbone=TINY, fusion_widths=(32,)),
+    cfg = PoseTrainConfig(model=PoseRegressorConfig(**TINY),
                           train=TrainConfig(steps=4, batch_size=4, eval_every=2, checkpoint_every=2))
     result = train_pose(cfg, tmp_path / "run", views, {"val": views}, progress=False)
     assert result.steps == 4 and 0 <= result.metrics["val/within_30deg"] <= 1

@@ -53,6 +53,6 @@ def test_shipped_regressor_is_deterministic():
     demo = box(rng, [0.6, 0.1, -0.08], [0.08, 0.03, 0.02])
     live = box(rng, [0.55, -0.1, -0.08], [0.03, 0.08, 0.02])
     a, b = est.regress(demo, live), LearnedPoseEstimator().regress(demo, live)
-    assert a.shape == (est.learned.n_hypotheses, 4, 4) and np.array_equal(a, b)
+    assert a.shape == (est.config.n_hypotheses, 4, 4) and np.array_equal(a, b)
     assert np.allclose(a[:, :3, :3] @ np.transpose(a[:, :3, :3], (0, 2, 1)), np.eye(3), atol=1e-6)
     assert np.allclose(a[:, 2, :3], [0, 0, 1], atol=1e-9)  # 4-DoF: rotation about z only

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from mt3.geometry import se3, so3
-from mt3.geometry.symmetry import equivalent_deltas, equivalent_turns, symmetric_pose_error, yaw_symmetry_order
+from mt3.geometry.symmetry import (equivalent_deltas, equivalent_turns, symmetric_pose_error, yaw_difference,
+                                   yaw_symmetry_order)
 
 
 def box_surface(half: tuple[float, float, float], spacing: float = 0.002) -> np.ndarray:
@@ -58,3 +59,11 @@ def test_symmetric_pose_error_forgives_only_symmetric_turns():
     assert abs(rot - 90.0) < 1e-6 and trans > 0.005
     rot, _ = symmetric_pose_error(se3.make_4dof(0, 0, 0, 0.3) @ T, T, T_obj, 0, T_obj[:3, 3])
     assert rot < 0.51  # continuous symmetry: the nearest of 360 sampled turns
+
+
+def test_yaw_difference_modulo_symmetry():
+    assert np.isclose(yaw_difference(np.radians(170), np.radians(-170), 1), np.radians(20))
+    assert np.isclose(yaw_difference(np.radians(100), 0.0, 4), np.radians(10))
+    assert np.isclose(yaw_difference(np.radians(100), 0.0, 2), np.radians(80))
+    assert yaw_difference(1.0, -2.0, 0) == 0.0
+    assert np.allclose(yaw_difference(np.array([0.5, 0.5]), 0.0, np.array([1, 0])), [0.5, 0.0])

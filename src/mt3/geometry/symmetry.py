@@ -44,6 +44,14 @@ def equivalent_turns(order: int, continuous_samples: int = CONTINUOUS_SAMPLES) -
     return 2.0 * np.pi * np.arange(n) / n
 
 
+def yaw_difference(yaw_a: np.ndarray, yaw_b: np.ndarray, order: int | np.ndarray) -> np.ndarray:
+    """|yaw_a - yaw_b| (rad, broadcast) modulo the turns of yaw-symmetry ``order`` (0: always 0)."""
+    order = np.asarray(order)
+    period = 2.0 * np.pi / np.maximum(order, 1)
+    d = np.remainder(np.abs(np.asarray(yaw_a, dtype=np.float64) - np.asarray(yaw_b, dtype=np.float64)), period)
+    return np.where(order == 0, 0.0, np.minimum(d, period - d))
+
+
 def equivalent_deltas(T_delta: np.ndarray, T_world_obj: np.ndarray, turns: np.ndarray) -> np.ndarray:
     """T_delta (4, 4) that moves the object from T_world_obj -> (S, 4, 4): the same motion preceded by
     each object-frame turn in ``turns`` (S,), i.e. every transform that puts the shape in the same place."""

@@ -1,12 +1,12 @@
 """Learned perception behind the shared protocols: ``LearnedGeometryEncoder`` (GeometryEncoder) and
-``LearnedPoseEstimator`` (PoseEstimator: regressor hypotheses -> the registration's symmetric 4-DoF ICP
-and generalized ICP -> 4-DoF).
+``LearnedPoseEstimator`` (PoseEstimator: regressor hypotheses -> generalized ICP -> 4-DoF).
 
 Both default to the weights shipped in ``mt3/assets`` (no network). Clouds are world frame (N, 3).
 """
 from __future__ import annotations
 
 import hashlib
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -14,11 +14,11 @@ import numpy as np
 import torch
 
 from mt3.errors import ConfigError
-from mt3.geometry import pointcloud, se3
+from mt3.geometry import pointcloud, registration, se3
 from mt3.perception.encoders import ENCODERS
 from mt3.perception.models.occupancy import OccupancyEncoder
 from mt3.perception.models.pose_regressor import PoseRegressor
-from mt3.perception.pose import RegistrationConfig, RegistrationPoseEstimator
+from mt3.perception.pose import PoseEstimate, RegistrationConfig, confident_overlap, registration_inputs
 
 ASSETS = Path(__file__).resolve().parent.parent / "assets"
 DEFAULT_ENCODER_PATH = ASSETS / "geometry_encoder.pt"
@@ -69,23 +69,27 @@ class LearnedGeometryEncoder:
 
 @dataclass
 class LearnedPoseConfig:
-    """``n_hypotheses`` most probable regressor outputs are refined; ``registration`` holds the shared
-    refinement (symmetric 4-DoF ICP, GICP), voxel size and confidence thresholds, so the learned and the
-    analytic estimator differ only in where the candidates come from and fail on the same evidence."""
+    """``n_hypotheses`` most probable regressor outputs are refined by GICP (the best overlap wins);
+    GICP may turn a hypothesis by at most ``max_yaw_correction_deg`` (about one yaw bin), otherwise it
+    slid along a symmetric or flat face and the regressor's own pose is kept. GICP settings, voxel size
+    and confidence thresholds come from ``registration`` (as the registration baseline's, so both
+    refuse on the same evidence)."""
 
     n_hypotheses: int = 1
+    max_yaw_correction_deg: float = 10.0
     registration: RegistrationConfig = field(default_factory=RegistrationConfig)
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.n_hypotheses < 1:
-            raise ConfigError(f"n_hypotheses must be >= 1, got {self.n_hypotheses}")
+        if self.n_hypotheses < 1 or not self.max_yaw_correction_deg >= 0:
+            raise ConfigError(f"n_hypotheses must be >= 1 and max_yaw_correction_deg >= 0, got "
+                              f"{self.n_hypotheses}, {self.max_yaw_correction_deg}")
 
 
-class LearnedPoseEstimator(RegistrationPoseEstimator):
-    """PoseEstimator: the learned 4-DoF regressor's hypotheses replace the registration's exhaustive
-    yaw search; the shared refinement (symmetric 4-DoF ICP, Open3D generalized ICP, projection to
-    x, y, z, yaw about ``rotation_center``, confidence check) follows. ``regress`` is the regressor alone."""
+class LearnedPoseEstimator:
+    """PoseEstimator: learned 4-DoF regressor hypotheses, refined by Open3D generalized ICP
+    (``mt3.geometry.registration.gicp``) within a yaw trust region, projected to x, y, z, yaw about
+    ``rotation_center`` and checked for overlap like the registration baseline."""
 
     def __init__(self, model: PoseRegressor | str | Path | None = None, config: LearnedPoseConfig | None = None,
                  device: str = "cpu"):
@@ -93,24 +97,48 @@ class LearnedPoseEstimator(RegistrationPoseEstimator):
             model = PoseRegressor.from_pretrained(Path(model) if model is not None else DEFAULT_POSE_PATH, device=device)
         self.model = model.to(device).eval()
         self.device = torch.device(device)
-        self.learned = config or LearnedPoseConfig()
-        super().__init__(self.learned.registration)
+        self.config = config or LearnedPoseConfig()
 
     @torch.no_grad()
     def regress(self, points_demo_world: np.ndarray, points_live_world: np.ndarray, k: int | None = None) -> np.ndarray:
         """Regressor-only T_delta hypotheses (k, 4, 4) float64, most probable first."""
-        n = self.model.config.backbone.n_points
-        demo = resample(pointcloud.validate_points(points_demo_world, "points_demo_world"), n, self.learned.seed)
-        live = resample(pointcloud.validate_points(points_live_world, "points_live_world"), n, self.learned.seed)
+        n = self.model.config.n_points
+        demo = resample(pointcloud.validate_points(points_demo_world, "points_demo_world"), n, self.config.seed)
+        live = resample(pointcloud.validate_points(points_live_world, "points_live_world"), n, self.config.seed)
         f = lambda a: torch.as_tensor(a[None], device=self.device)  # noqa: E731
-        hyp, _ = self.model.hypotheses(f(demo), f(live), k=k or self.learned.n_hypotheses)
+        hyp, _ = self.model.hypotheses(f(demo), f(live), k=k or self.config.n_hypotheses)
         return hyp[0].cpu().numpy()
 
-    def propose(self, points_demo_world: np.ndarray, points_live_world: np.ndarray, src: np.ndarray,
-                tgt: np.ndarray, w_src: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        """The regressor's top ``n_hypotheses`` as (yaw (K,), t (K, 3)), from the raw clouds (as trained)."""
-        T = self.regress(points_demo_world, points_live_world)
-        return se3.yaw_of(T), T[:, :3, 3]
+    def refine(self, init: np.ndarray, src_o3d, tgt_o3d, center: np.ndarray) -> np.ndarray:
+        """GICP from ``init`` (4, 4), projected to 4-DoF about ``center``; ``init`` itself when GICP
+        returns non-finite values or turns it by more than ``max_yaw_correction_deg``."""
+        rc = self.config.registration
+        T = registration.gicp(src_o3d, tgt_o3d, rc.gicp_max_correspondence_distance, init, rc.gicp_max_iterations,
+                              relative_tolerance=rc.gicp_tolerance).T_target_source
+        if not np.all(np.isfinite(T)):
+            return init
+        if rc.dof == "4dof":
+            T = se3.project_4dof(T, center)
+        turn = abs(float(np.angle(np.exp(1j * (se3.yaw_of(T) - se3.yaw_of(init))))))
+        return init if turn > np.radians(self.config.max_yaw_correction_deg) else T
+
+    def estimate(self, points_demo_world: np.ndarray, points_live_world: np.ndarray,
+                 rotation_center: np.ndarray | None = None) -> PoseEstimate:
+        """T_delta with points_live ~= apply(T_delta, points_demo); raises RegistrationFailed when the
+        best hypothesis' symmetric overlap is below the registration thresholds."""
+        rc = self.config.registration
+        t0 = time.perf_counter()
+        center, src, tgt = registration_inputs(points_demo_world, points_live_world, rotation_center, rc.voxel_size)
+        src_o3d, tgt_o3d = registration.prepare(src), registration.prepare(tgt)
+        best: tuple[float, float, np.ndarray] | None = None
+        for init in self.regress(points_demo_world, points_live_world):
+            T = self.refine(init, src_o3d, tgt_o3d, center)
+            fit, rmse = registration.symmetric_overlap(src, tgt, T, rc.fitness_distance)
+            if best is None or (fit, -rmse) > (best[0], -best[1]):
+                best = (fit, rmse, T)
+        T_delta = best[2]  # type: ignore[index]
+        fitness, rmse = confident_overlap(src, tgt, T_delta, rc)
+        return PoseEstimate(T_delta, fitness, rmse, time.perf_counter() - t0)
 
 
 ENCODERS[NAME] = LearnedGeometryEncoder

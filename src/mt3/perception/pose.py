@@ -212,22 +212,13 @@ class RegistrationPoseEstimator:
         to yaw + translation (demo->live pairs from a KD-tree on tgt, live->demo pairs from one on
         src), so partial views that overlap only in part do not slide into local minima.
         """
-        w_src = self._weights(src)
-        return self._search(src, tgt, w_src, self._weights(tgt), rng, self._coarse(src, tgt, w_src, rng))[0]
-
-    def propose(self, points_demo_world: np.ndarray, points_live_world: np.ndarray, src: np.ndarray,
-                tgt: np.ndarray, w_src: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        """Initial 4-DoF candidates (yaw (K,), t (K, 3)) for the local refinement, from the raw clouds
-        or their voxelised, weighted versions: here the exhaustive distance-field search (`_coarse`);
-        a learned estimator overrides this."""
-        return self._coarse(src, tgt, w_src, rng)
+        return self._search(src, tgt, self._weights(src), self._weights(tgt), rng)[0]
 
     def _search(self, src: np.ndarray, tgt: np.ndarray, w_src: np.ndarray, w_tgt: np.ndarray,
-                rng: np.random.Generator, proposals: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, tuple[cKDTree, cKDTree]]:
-        """Symmetric 4-DoF ICP of the proposals (yaw (K,), t (K, 3)) -> candidates (K, 4, 4) best first
-        and the KD-trees (src, tgt) for scoring."""
+                rng: np.random.Generator) -> tuple[np.ndarray, tuple[cKDTree, cKDTree]]:
+        """`search` with precomputed weights; also returns the KD-trees (src, tgt) for scoring."""
         cfg = self.config
-        yaw, t = proposals
+        yaw, t = self._coarse(src, tgt, w_src, rng)
         tree_t, tree_s = cKDTree(tgt), cKDTree(src)
         src64, tgt64 = src.astype(np.float64), tgt.astype(np.float64)
         m = cfg.search_points
@@ -281,8 +272,7 @@ class RegistrationPoseEstimator:
         if len(tgt) > cfg.max_points:
             tgt = tgt[np.sort(rng.choice(len(tgt), cfg.max_points, replace=False))]
         w_src, w_tgt = self._weights(src), self._weights(tgt)
-        proposals = self.propose(points_demo_world, points_live_world, src, tgt, w_src, rng)
-        candidates, trees = self._search(src, tgt, w_src, w_tgt, rng, proposals)
+        candidates, trees = self._search(src, tgt, w_src, w_tgt, rng)
         src_o3d, tgt_o3d = registration.prepare(src), registration.prepare(tgt)
         best: tuple[float, np.ndarray] | None = None
         for init in candidates[: cfg.n_refine]:

@@ -70,7 +70,7 @@ class EncoderTrainConfig:
 @dataclass
 class PoseTrainConfig:
     model: PoseRegressorConfig = field(default_factory=PoseRegressorConfig)
-    train: TrainConfig = field(default_factory=lambda: TrainConfig(steps=20000, lr=1e-3, batch_size=8))
+    train: TrainConfig = field(default_factory=lambda: TrainConfig(steps=6000, lr=2e-3, batch_size=32))
 
 
 @dataclass
@@ -170,7 +170,7 @@ def pose_batch(data: Views, cfg: PoseRegressorConfig, batch: int, rng: np.random
     if pairs is None:
         pairs = random_pairs(data.object_index, batch, rng)
     a, b = pairs[:, 0], pairs[:, 1]
-    n = cfg.backbone.n_points
+    n = cfg.n_points
     demo, live = sample_points(data.points_world[a], n, rng), sample_points(data.points_world[b], n, rng)
     T = data.T_world_obj[b] @ np.linalg.inv(data.T_world_obj[a])
     orders = np.asarray(data.symmetry_orders)[data.object_index[a]]

@@ -1,16 +1,22 @@
-"""4-DoF pose regressor: a pair network over demo and live clouds (shared PointNet++, fusion MLP).
+"""4-DoF pose regressor: a yaw-equivariant pair network over demo and live clouds.
 
-Each cloud is centred on its own centroid (world axes kept, so yaw stays observable). The demo cloud
-is rotated about z to every yaw-bin centre; the shared PointNet++ encodes those copies and the live
-cloud, and the fusion MLP scores each (rotated demo, live) pair: a bin logit, a within-bin yaw
-residual and a translation residual ``r`` (m), so that ``p_live ≈ Rz(yaw) (p_demo - c_demo) + c_live + r``.
-Scoring rotated copies turns yaw regression into a learned shape comparison, which trains far faster
-on a CPU than regressing relative yaw from two global codes (that plateaued at chance here).
+Each cloud (world frame) becomes a cylindrical occupancy image about its own centroid: ``radial_bins``
+x ``height_bins`` channels (distance from the vertical axis through the centroid, height above the
+cloud's lowest point) over ``n_yaw_bins`` azimuth columns. A shared circular 1-D CNN turns the image
+into features (C, A). Turning an object by one bin about z rolls its image by one column, so the
+score of the relative yaw ``k * 360 / A`` deg is the circular cross-correlation of the demo and live
+features at shift k: yaw classification is equivariant by construction and only *which* features
+survive a change of view must be learned. Points are split linearly between neighbouring azimuth
+columns, so scores vary smoothly within a bin; the within-bin yaw residual is read from the slope of
+the scores around each bin (a learned gain), and a translation head gives the residual ``r`` (m) per
+shift, so that
+``p_live ≈ Rz(yaw) (p_demo - c_demo) + c_live + r``; r is built from per-azimuth weights of the aligned
+features (so it turns with the object) plus a vertical term.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import torch
 import torch.nn.functional as F
@@ -18,46 +24,49 @@ from torch import Tensor, nn
 
 from mt3.errors import ModelError
 from mt3.perception.models.checkpoint import SavableModel
-from mt3.perception.models.pointnet2 import PointNet2Config, PointNet2Encoder, mlp
-
-
-def pose_backbone() -> PointNet2Config:
-    """CPU-sized backbone of the shipped regressor (256 points: it encodes n_yaw_bins + 1 clouds per call).
-    Radii are in units of the regressor's ``input_scale`` (0.3 = 3 cm at the default 10 per metre)."""
-    return PointNet2Config(n_points=256, sa_npoints=(64, 16), sa_radii=(0.3, 0.8), sa_nsamples=(16, 16),
-                           sa_mlps=((32, 32, 64), (64, 96, 128)), global_dim=256)
 
 
 @dataclass
 class PoseRegressorConfig:
-    """``n_yaw_bins`` equal bins over [-pi, pi); ``fusion_widths`` of the pair MLP;
-    ``translation_scale`` (m) divides translation residuals in the loss; ``input_scale`` multiplies
-    the centred clouds before the backbone (decimetres: the group-all layer then sees O(1) coordinates,
-    which makes the orientation of rotated copies easy to tell apart)."""
+    """Cylindrical image: ``n_yaw_bins`` azimuth columns, ``radial_bins`` over ``radial_extent_m`` and
+    ``height_bins`` over ``height_extent_m`` (farther points fall in the last bin); ``n_points`` per
+    cloud; circular CNN ``widths`` (kernel sizes ``kernels``) ending in ``feature_dim`` channels;
+    ``translation_scale`` (m) divides translation residuals in the loss."""
 
-    backbone: PointNet2Config = field(default_factory=pose_backbone)
-    n_yaw_bins: int = 12
-    fusion_widths: tuple[int, ...] = (256, 128)
+    n_yaw_bins: int = 36
+    radial_bins: int = 8
+    radial_extent_m: float = 0.16
+    height_bins: int = 8
+    height_extent_m: float = 0.16
+    n_points: int = 512
+    widths: tuple[int, ...] = (64, 64, 64)
+    kernels: tuple[int, ...] = (5, 5, 3)
+    feature_dim: int = 32
     translation_scale: float = 0.02
-    input_scale: float = 10.0
 
     def __post_init__(self) -> None:
-        if isinstance(self.backbone, dict):
-            self.backbone = PointNet2Config(**self.backbone)
-        self.fusion_widths = tuple(int(v) for v in self.fusion_widths)
-        if self.n_yaw_bins < 2 or not self.fusion_widths or self.translation_scale <= 0 or self.input_scale <= 0:
-            raise ModelError("PoseRegressorConfig: n_yaw_bins >= 2, at least one fusion width and "
-                             "translation_scale, input_scale > 0 are required")
+        self.widths = tuple(int(v) for v in self.widths)
+        self.kernels = tuple(int(v) for v in self.kernels)
+        if (self.n_yaw_bins < 4 or self.radial_bins < 1 or self.height_bins < 1 or self.n_points < 8
+                or len(self.widths) != len(self.kernels) or self.feature_dim < 1 or self.translation_scale <= 0
+                or self.radial_extent_m <= 0 or self.height_extent_m <= 0 or any(k % 2 == 0 for k in self.kernels)):
+            raise ModelError("PoseRegressorConfig: n_yaw_bins >= 4, positive bins and extents, n_points >= 8, "
+                             "one odd kernel per width and translation_scale > 0 are required")
 
     @property
     def bin_width(self) -> float:
         return 2.0 * math.pi / self.n_yaw_bins
 
+    @property
+    def channels(self) -> int:
+        return self.radial_bins * self.height_bins
+
 
 @dataclass
 class PoseOutput:
-    """Raw outputs per yaw bin: ``yaw_logits`` (B, K), ``yaw_residual`` (B, K) in bin widths (-0.5..0.5),
-    ``translation`` (B, K, 3) residual r in metres; ``centroid_demo`` / ``centroid_live`` (B, 3) world."""
+    """Raw outputs per yaw bin k (relative yaw ``k * bin_width``): ``yaw_logits`` (B, K),
+    ``yaw_residual`` (B, K) in bin widths (-0.5..0.5), ``translation`` (B, K, 3) residual r in metres;
+    ``centroid_demo`` / ``centroid_live`` (B, 3) world."""
 
     yaw_logits: Tensor
     yaw_residual: Tensor
@@ -71,6 +80,33 @@ def wrap_angle(a: Tensor) -> Tensor:
     return torch.remainder(a + math.pi, 2.0 * math.pi) - math.pi
 
 
+def cylindrical_image(points: Tensor, config: PoseRegressorConfig) -> Tensor:
+    """Clouds (B, N, 3) world -> log-occupancy images (B, radial_bins * height_bins, n_yaw_bins) about
+    each cloud's centroid axis (column a is centred on azimuth (a + 0.5) * bin_width from world +x; a
+    point is split linearly between the two nearest columns)."""
+    b, n, _ = points.shape
+    k = config.n_yaw_bins
+    xy = points[..., :2] - points[..., :2].mean(1, keepdim=True)
+    z = points[..., 2] - points[..., 2].amin(1, keepdim=True)
+    u = torch.remainder(torch.atan2(xy[..., 1], xy[..., 0]), 2 * math.pi) / config.bin_width - 0.5
+    a0 = torch.floor(u)
+    frac = u - a0
+    r = (xy.norm(dim=-1) / config.radial_extent_m * config.radial_bins).long().clamp_(0, config.radial_bins - 1)
+    h = (z / config.height_extent_m * config.height_bins).long().clamp_(0, config.height_bins - 1)
+    row = (r * config.height_bins + h) * k  # (B, N)
+    a0 = a0.long()
+    img = torch.zeros(b, config.channels * k, dtype=points.dtype, device=points.device)
+    img.scatter_add_(1, row + a0 % k, (1.0 - frac) * (k / n))
+    img.scatter_add_(1, row + (a0 + 1) % k, frac * (k / n))
+    return torch.log1p(img).view(b, config.channels, k)
+
+
+def circular_correlation(f_demo: Tensor, f_live: Tensor) -> Tensor:
+    """(B, C, A) x (B, C, A) -> (B, A): out[k] = sum_c,a f_demo[c, a] f_live[c, a + k] (indices mod A)."""
+    spec = torch.fft.rfft(f_demo, dim=-1).conj() * torch.fft.rfft(f_live, dim=-1)
+    return torch.fft.irfft(spec, n=f_demo.shape[-1], dim=-1).sum(1)
+
+
 class PoseRegressor(SavableModel):
     """``forward(demo (B, N, 3), live (B, N, 3))`` world frame -> :class:`PoseOutput`;
     ``hypotheses(demo, live, k)`` -> T_delta (B, k, 4, 4) float64 best first and their probabilities."""
@@ -81,34 +117,47 @@ class PoseRegressor(SavableModel):
     def __init__(self, config: PoseRegressorConfig):
         super().__init__()
         self.config = config
-        self.backbone = PointNet2Encoder(config.backbone)
-        g = config.backbone.global_dim
-        self.fusion = mlp((4 * g,) + config.fusion_widths)
-        self.out = nn.Linear(config.fusion_widths[-1], 5)  # logit, yaw residual, translation (3)
+        layers: list[nn.Module] = []
+        ch = config.channels
+        for width, k in zip(config.widths, config.kernels):
+            layers += [nn.Conv1d(ch, width, k, padding=k // 2, padding_mode="circular"), nn.ReLU()]
+            ch = width
+        self.trunk = nn.Sequential(*layers)
+        # heads: score features, per-azimuth translation weight, vertical offset; residual gain
+        self.score = nn.Conv1d(ch, config.feature_dim, 1)
+        self.radial = nn.Conv1d(2 * ch, 1, 1)
+        self.vertical = nn.Linear(2 * ch, 1)
+        self.log_temperature = nn.Parameter(torch.tensor(math.log(20.0)))
+        self.residual_gain = nn.Parameter(torch.tensor(10.0))
 
     def forward(self, demo: Tensor, live: Tensor) -> PoseOutput:
-        if demo.shape != live.shape or demo.ndim != 3:
-            raise ModelError(f"PoseRegressor needs demo and live clouds of equal shape (B, N, 3), got "
-                             f"{tuple(demo.shape)} and {tuple(live.shape)}; resample both to n_points")
-        b, n, _ = demo.shape
-        k = self.config.n_yaw_bins
-        c_demo, c_live = demo.mean(1), live.mean(1)
-        yaw = self.bin_centres(demo.device).to(demo.dtype)
-        R = torch.zeros(k, 3, 3, dtype=demo.dtype, device=demo.device)
-        R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = yaw.cos(), -yaw.sin(), yaw.sin(), yaw.cos(), 1.0
-        rotated = torch.einsum("kij,bnj->bkni", R, demo - c_demo.unsqueeze(1)).reshape(b * k, n, 3)
-        both = torch.cat([rotated, live - c_live.unsqueeze(1)], dim=0) * self.config.input_scale
-        feats = self.backbone(both).global_feat
-        g_demo = feats[: b * k].reshape(b, k, -1)
-        g_live = feats[b * k:].unsqueeze(1).expand_as(g_demo)
-        h = self.out(self.fusion(torch.cat([g_demo, g_live, g_demo * g_live, (g_demo - g_live).abs()], dim=-1)))
-        return PoseOutput(yaw_logits=h[..., 0], yaw_residual=0.5 * torch.tanh(h[..., 1]),
-                          translation=h[..., 2:] * self.config.translation_scale,
-                          centroid_demo=c_demo, centroid_live=c_live)
+        cfg = self.config
+        if demo.ndim != 3 or live.ndim != 3 or demo.shape[0] != live.shape[0] or demo.shape[-1] != 3 or live.shape[-1] != 3:
+            raise ModelError(f"PoseRegressor needs demo and live clouds (B, N, 3), got {tuple(demo.shape)} and "
+                             f"{tuple(live.shape)}")
+        b, k, d = demo.shape[0], cfg.n_yaw_bins, cfg.feature_dim
+        trunk = self.trunk(torch.cat([cylindrical_image(demo, cfg), cylindrical_image(live, cfg)]))
+        score = F.normalize(self.score(trunk).flatten(1), dim=1).view(2 * b, d, k)
+        corr = circular_correlation(score[:b], score[b:])  # cosine similarity per shift, in [-1, 1]
+        logits = corr * self.log_temperature.exp()
+        slope = torch.roll(corr, -1, dims=1) - torch.roll(corr, 1, dims=1)  # corr(k + 1) - corr(k - 1)
+        residual = 0.5 * torch.tanh(self.residual_gain * slope)
+        # translation per shift j: demo features rolled by j (turned like the object) next to live's
+        t_demo, t_live = trunk[:b], trunk[b:]
+        shifts = torch.arange(k, device=demo.device)
+        cols = (torch.arange(k, device=demo.device).unsqueeze(0) - shifts.unsqueeze(1)) % k  # (K shifts, A)
+        rolled = t_demo[:, :, cols].permute(0, 2, 1, 3)  # (B, K, C, A): column a holds demo column a - j
+        pair = torch.cat([rolled, t_live.unsqueeze(1).expand_as(rolled)], dim=2).flatten(0, 1)  # (B K, 2C, A)
+        weight = self.radial(pair).view(b, k, k) / k
+        azimuth = (torch.arange(k, device=demo.device, dtype=demo.dtype) + 0.5) * cfg.bin_width
+        r_xy = torch.stack([(weight * azimuth.cos()).sum(-1), (weight * azimuth.sin()).sum(-1)], dim=-1)
+        r_z = self.vertical(pair.mean(-1)).view(b, k, 1)
+        translation = torch.cat([r_xy, r_z], dim=-1) * cfg.translation_scale
+        return PoseOutput(yaw_logits=logits, yaw_residual=residual, translation=translation,
+                          centroid_demo=demo.mean(1), centroid_live=live.mean(1))
 
     def bin_centres(self, device: torch.device | None = None) -> Tensor:
-        k = self.config.n_yaw_bins
-        return -math.pi + (torch.arange(k, device=device, dtype=torch.float32) + 0.5) * self.config.bin_width
+        return torch.arange(self.config.n_yaw_bins, device=device, dtype=torch.float32) * self.config.bin_width
 
     def hypotheses(self, demo: Tensor, live: Tensor, k: int = 1) -> tuple[Tensor, Tensor]:
         """Top-``k`` yaw hypotheses as T_delta (B, k, 4, 4) float64 mapping demo onto live (world
@@ -138,10 +187,11 @@ def compose_delta(yaw: Tensor, c_demo: Tensor, c_live: Tensor, r: Tensor) -> Ten
 
 
 def pose_targets(config: PoseRegressorConfig, yaw: Tensor) -> tuple[Tensor, Tensor]:
-    """True relative yaw (...,) -> (bin index (...,) long, residual (...,) in bin widths)."""
-    u = (wrap_angle(yaw) + math.pi) / config.bin_width
-    idx = u.floor().long().clamp_(0, config.n_yaw_bins - 1)
-    return idx, u - idx.to(u.dtype) - 0.5
+    """True relative yaw (...,) -> (bin index (...,) long, the bin whose centre k * bin_width is
+    nearest; residual (...,) in bin widths, in [-0.5, 0.5))."""
+    u = torch.remainder(yaw, 2.0 * math.pi) / config.bin_width
+    idx = torch.floor(u + 0.5)
+    return idx.long() % config.n_yaw_bins, u - idx
 
 
 @dataclass
