@@ -119,7 +119,8 @@ def test_components_by_name() -> None:
 
     parts = default_components("learned", "learned")
     assert isinstance(parts["encoder"], LearnedGeometryEncoder) and isinstance(parts["estimator"], LearnedPoseEstimator)
-    assert isinstance(default_components()["estimator"], RegistrationPoseEstimator)
+    assert isinstance(default_components()["estimator"], LearnedPoseEstimator)
+    assert isinstance(default_components(estimator="registration")["estimator"], RegistrationPoseEstimator)
     with pytest.raises(ConfigError, match="voxel, learned"):
         default_components("pointnet")
     with pytest.raises(ConfigError, match="registration, learned"):

@@ -20,7 +20,7 @@ ENCODER_CHOICES: dict[str, str] = {"voxel": "mt3.perception.encoders:VoxelOccupa
                                    "learned": "mt3.perception.learned:LearnedGeometryEncoder"}
 ESTIMATOR_CHOICES: dict[str, str] = {"registration": "mt3.perception.pose:RegistrationPoseEstimator",
                                      "learned": "mt3.perception.learned:LearnedPoseEstimator"}
-DEFAULT_ENCODER, DEFAULT_ESTIMATOR = "voxel", "registration"
+DEFAULT_ENCODER, DEFAULT_ESTIMATOR = "voxel", "learned"
 
 
 def _named(kind: str, choices: dict[str, str], value: Any) -> Any:

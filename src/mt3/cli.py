@@ -68,8 +68,8 @@ def bench(
     name: Optional[str] = typer.Option(None, help="Run name (default: the preset name)."),
     out: str = typer.Option("runs", help="Parent directory of the run directory."),
     checkpoint: list[str] = typer.Option([], help="METHOD=DIR of a trained BC policy (repeatable)."),
-    encoder: str = typer.Option("voxel", help="Geometry encoder of the retrieving methods: voxel or learned."),
-    estimator: str = typer.Option("registration", help="Pose estimator of mt3 and ret-bc: registration or learned."),
+    encoder: Optional[str] = typer.Option(None, help="Geometry encoder of the retrieving methods: voxel or learned (default: mt3.api's)."),
+    estimator: Optional[str] = typer.Option(None, help="Pose estimator of mt3 and ret-bc: registration or learned (default: mt3.api's)."),
 ) -> None:
     """Record one demo per task, teach MT3 (and any other method), evaluate on fresh scenes, write a report."""
     from mt3.eval.runner import preset, run_bench

@@ -16,6 +16,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from mt3.api import DEFAULT_ENCODER, DEFAULT_ESTIMATOR
 from mt3.errors import ConfigError, DemoRejected
 from mt3.eval.attribution import Truth, attribute
 from mt3.eval.rollout import run_policy
@@ -44,8 +45,8 @@ class BenchConfig:
     demo_attempts: int = 3
     out: str = "runs"
     checkpoints: dict[str, str] = field(default_factory=dict)  # BC method -> trained checkpoint dir
-    encoder: str = "voxel"  # geometry encoder of every retrieving method (mt3.api.ENCODER_CHOICES)
-    estimator: str = "registration"  # pose estimator of MT3 and Ret-BC (mt3.api.ESTIMATOR_CHOICES)
+    encoder: str = DEFAULT_ENCODER  # geometry encoder of every retrieving method (mt3.api.ENCODER_CHOICES)
+    estimator: str = DEFAULT_ESTIMATOR  # pose estimator of MT3 and Ret-BC (mt3.api.ESTIMATOR_CHOICES)
 
     def __post_init__(self) -> None:
         from mt3.policies.registry import METHODS

@@ -75,7 +75,7 @@ class LearnedPoseConfig:
     and confidence thresholds come from ``registration`` (as the registration baseline's, so both
     refuse on the same evidence)."""
 
-    n_hypotheses: int = 1
+    n_hypotheses: int = 2
     max_yaw_correction_deg: float = 10.0
     registration: RegistrationConfig = field(default_factory=RegistrationConfig)
     seed: int = 0
