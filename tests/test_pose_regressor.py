@@ -153,6 +153,17 @@ def test_learned_estimator_refines_hypotheses_with_gicp():
     blob = rng.normal([0.6, 0, 0], 0.05, (2000, 3)).astype(np.float32)
     with pytest.raises(RegistrationFailed):
         est.estimate(demo, blob)
+    # trust region: GICP may correct a 4 deg-off hypothesis within 10 deg, not within 1 deg
+    from mt3.geometry import registration, se3
+
+    init = T.copy()
+    init[:3, :3] = rotz(2.2 + math.radians(4))
+    init[:3, 3] = T[:3, 3] + T[:3, :3] @ demo.mean(0) - init[:3, :3] @ demo.mean(0)
+    src, tgt = (registration.prepare(p) for p in (demo, live))
+    fixed = est.refine(init, src, tgt, demo.mean(0).astype(np.float64))
+    assert np.degrees(abs(se3.yaw_of(fixed) - 2.2)) < 0.5
+    strict = LearnedPoseEstimator(est.model, LearnedPoseConfig(max_yaw_correction_deg=1.0))
+    assert np.array_equal(strict.refine(init, src, tgt, demo.mean(0).astype(np.float64)), init)
 
 
 def test_train_pose_runs_on_views_with_symmetry_orders(tmp_path):
