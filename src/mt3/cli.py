@@ -210,7 +210,8 @@ def train(
     console.print(f"[green]trained[/green] {method} -> {path}; evaluate with: mt3 bench --methods mt3,{method} --checkpoint {method}={path}")
 
 
-def _train_perception(which: str, out: Path, cache: Path, steps: int, minutes: float, seed: int, resume: bool) -> None:
+def _train_perception(which: str, out: Path, cache: Path, steps: int | None, minutes: float, seed: int,
+                      resume: bool) -> None:
     from dataclasses import replace
 
     from mt3.perception.training import EncoderTrainConfig, PoseTrainConfig, train_encoder, train_pose
@@ -219,7 +220,7 @@ def _train_perception(which: str, out: Path, cache: Path, steps: int, minutes: f
     try:
         data = load_or_generate(PerceptionDataConfig(n_per_category=10, views_per_object=32, seed=seed), cache)
         train_views, val_views = training_splits(data)
-        budget = {"steps": steps, "seed": seed, "max_time_s": minutes * 60}
+        budget = {"seed": seed, "max_time_s": minutes * 60, **({"steps": steps} if steps is not None else {})}
         if which == "encoder":
             cfg = EncoderTrainConfig()
             cfg.train = replace(cfg.train, **budget)
@@ -239,7 +240,8 @@ def _perception_command(which: str, doc: str):
     def command(
         out: Path = typer.Option(Path(f"runs/train/{which}"), help="Output directory (model.pt, log.csv, checkpoint.pt)."),
         cache: Path = typer.Option(Path("runs/perception_data"), help="Cache of rendered training views."),
-        steps: int = typer.Option(3000), minutes: float = typer.Option(60.0, help="Wall-clock budget."),
+        steps: Optional[int] = typer.Option(None, help="Optimiser steps (default: the model's training config)."),
+        minutes: float = typer.Option(60.0, help="Wall-clock budget."),
         seed: int = typer.Option(0), resume: bool = typer.Option(True),
     ) -> None:
         _train_perception(which, out, cache, steps, minutes, seed, resume)

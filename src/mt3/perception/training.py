@@ -64,7 +64,7 @@ class TrainConfig:
 @dataclass
 class EncoderTrainConfig:
     model: OccupancyConfig = field(default_factory=OccupancyConfig)
-    train: TrainConfig = field(default_factory=TrainConfig)
+    train: TrainConfig = field(default_factory=lambda: TrainConfig(steps=3000))  # the shipped encoder's recipe
 
 
 @dataclass
