@@ -71,7 +71,8 @@ def render_markdown(records: list[dict[str, Any]], config: dict[str, Any]) -> st
         f"# mt3 benchmark: {config.get('name', '')}",
         "",
         f"Methods: {', '.join(methods)}. Episodes: {len(records)}. "
-        f"Suite: {json.dumps(config.get('suite', {}))}.",
+        f"Suite: {json.dumps(config.get('suite', {}))}."
+        + (f" Perception: {config['encoder']} encoder, {config['estimator']} pose estimator." if "estimator" in config else ""),
         "",
         "Success rates are percentages with 95% Wilson intervals and (successes/episodes).",
         "",

@@ -16,7 +16,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from mt3.api import DEFAULT_ENCODER, DEFAULT_ESTIMATOR
+from mt3.api import DEFAULT_ENCODER, DEFAULT_ESTIMATOR, ENCODER_CHOICES, ESTIMATOR_CHOICES, default_components
 from mt3.errors import ConfigError, DemoRejected
 from mt3.eval.attribution import Truth, attribute
 from mt3.eval.rollout import run_policy
@@ -60,8 +60,6 @@ class BenchConfig:
                 raise ConfigError(f"BenchConfig.{key} must be >= 1, got {getattr(self, key)}")
         if self.skills is not None:
             self.skills = tuple(self.skills)
-        from mt3.api import ENCODER_CHOICES, ESTIMATOR_CHOICES
-
         for key, choices in (("encoder", ENCODER_CHOICES), ("estimator", ESTIMATOR_CHOICES)):
             if getattr(self, key) not in choices:
                 raise ConfigError(f"BenchConfig.{key}={getattr(self, key)!r}; choose one of {', '.join(choices)}")
@@ -164,7 +162,6 @@ def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps:
 
 def run_bench(config: BenchConfig, progress: ProgressFn | None = None) -> Path:
     """Run the whole benchmark; return the run directory."""
-    from mt3.api import default_components
     from mt3.data.store import DemoStore
     from mt3.policies.registry import make_policy
     from mt3.sim.tasks import TaskSuite
