@@ -14,7 +14,7 @@ import numpy as np
 import torch
 
 from mt3.errors import ConfigError
-from mt3.geometry import pointcloud, registration, se3
+from mt3.geometry import pointcloud, registration, se3, symmetry
 from mt3.perception.encoders import ENCODERS
 from mt3.perception.models.occupancy import OccupancyEncoder
 from mt3.perception.models.pose_regressor import PoseRegressor
@@ -119,7 +119,7 @@ class LearnedPoseEstimator:
             return init
         if rc.dof == "4dof":
             T = se3.project_4dof(T, center)
-        turn = abs(float(np.angle(np.exp(1j * (se3.yaw_of(T) - se3.yaw_of(init))))))
+        turn = symmetry.yaw_difference(se3.yaw_of(T), se3.yaw_of(init), 1)
         return init if turn > np.radians(self.config.max_yaw_correction_deg) else T
 
     def estimate(self, points_demo_world: np.ndarray, points_live_world: np.ndarray,
