@@ -3,6 +3,9 @@ export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 export HF_HUB_OFFLINE = 1
 export TOKENIZERS_PARALLELISM = false
+# VENV=.venv-py312 PYTHON=python3.12 make test: the same on another Python.
+export VENV ?= .venv
+export PYTHON ?= python3.11
 
 .PHONY: setup bench test test-all
 
@@ -10,10 +13,10 @@ setup:
 	@bash scripts/setup.sh
 
 bench: setup
-	.venv/bin/mt3 bench
+	$(VENV)/bin/mt3 bench
 
 test: setup
-	.venv/bin/python -m pytest -q
+	$(VENV)/bin/python -m pytest -q
 
 test-all: setup
-	.venv/bin/python -m pytest -q -m ""
+	$(VENV)/bin/python -m pytest -q -m ""

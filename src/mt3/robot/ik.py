@@ -26,7 +26,7 @@ class IKConfig:
     lm_damping: float = 1e-3
     damping: float = 1e-4
     max_joint_speed: float = 2.5
-    solver: str = "quadprog"
+    solver: str = "daqp"
 
     def __post_init__(self) -> None:
         for name in ("position_cost", "orientation_cost", "posture_cost", "max_joint_speed"):

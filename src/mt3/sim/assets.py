@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import importlib.util
+import os
 from pathlib import Path
 
 import mujoco
@@ -45,13 +46,23 @@ _DUPLICATE_MESH = (
 
 
 def robosuite_assets_dir() -> Path:
-    """Path of robosuite's `models/assets` directory, without importing robosuite."""
-    spec = importlib.util.find_spec("robosuite")
-    if spec is None or not spec.submodule_search_locations:
-        raise SimError("robosuite is not installed; run scripts/setup.sh (its MJCF assets are needed)")
-    path = Path(list(spec.submodule_search_locations)[0]) / "models" / "assets"
+    """robosuite's `models/assets` directory, without importing robosuite.
+
+    `$MT3_ROBOSUITE_ASSETS` names the directory directly (for example a copy of it, when
+    robosuite itself is not installed); otherwise the installed package is located by importlib.
+    """
+    override = os.environ.get("MT3_ROBOSUITE_ASSETS")
+    if override:
+        path = Path(override)
+    else:
+        spec = importlib.util.find_spec("robosuite")
+        if spec is None or not spec.submodule_search_locations:
+            raise SimError("robosuite's MJCF assets are needed: run scripts/setup.sh, or "
+                           "`pip install --no-deps robosuite==1.5.2`, or set MT3_ROBOSUITE_ASSETS")
+        path = Path(list(spec.submodule_search_locations)[0]) / "models" / "assets"
     if not (path / "robots" / "sawyer" / "robot.xml").is_file():
-        raise SimError(f"robosuite assets not found under {path}; reinstall robosuite==1.5.2")
+        raise SimError(f"robosuite assets not found under {path} (no robots/sawyer/robot.xml); "
+                       "`pip install --no-deps robosuite==1.5.2` or fix MT3_ROBOSUITE_ASSETS")
     return path
 
 
@@ -61,8 +72,11 @@ def _load_gripper(assets: Path) -> mujoco.MjSpec:
     xml = xml.replace(_DUPLICATE_MESH, "")
     grip = mujoco.MjSpec.from_string(xml)
     grip.meshdir = str(assets / "grippers")
+    # robosuite writes the gripper's angles in radians and relies on the arm's <compiler
+    # angle="radian"/>; MuJoCo >= 3.6 keeps a child spec's own compiler through attach.
+    grip.compiler.degree = False
     for sensor in list(grip.sensors):
-        sensor.delete()
+        grip.delete(sensor)
     adapter = grip.body("robotiq_85_adapter_link")
     adapter.add_site(name="tcp", pos=[0, 0, TCP_OFFSET], size=[0.004, 0, 0], rgba=[0, 1, 0, 0.0],
                      group=3)
@@ -79,7 +93,7 @@ def _load_gripper(assets: Path) -> mujoco.MjSpec:
             body.gravcomp = 1.0
     for joint in grip.joints:
         joint.armature = GRIPPER_ARMATURE
-        joint.damping = GRIPPER_DAMPING
+        joint.damping = [GRIPPER_DAMPING, 0.0, 0.0]
     _make_parallel_linkage(grip)
     return grip
 
@@ -94,18 +108,18 @@ def _make_parallel_linkage(grip: mujoco.MjSpec) -> None:
     """Turn robosuite's soft tendon-coupled 2F-85 into a rigid 1-DoF parallel gripper.
 
     robosuite couples the six linkage joints by weak tendon springs and lets the linkage
-    meshes collide with each other; in MuJoCo 3.3.0 that linkage flops and jams. Here the
+    meshes collide with each other; in MuJoCo that linkage flops and jams. Here the
     joints follow finger_joint by joint equalities (parallel fingertip pads at every width),
     gripper-internal contacts are excluded and one position actuator drives finger_joint.
     """
     for tendon in list(grip.tendons):
-        tendon.delete()
+        grip.delete(tendon)
     for act in list(grip.actuators):
         if act.name != "finger_1":
-            act.delete()
+            grip.delete(act)
     for joint, coef in _MIMIC:
         grip.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1=joint, name2="finger_joint",
-                          data=[0.0, coef, 0.0, 0.0, 0.0] + [0.0] * 6,
+                          data=[0.0, coef] + [0.0] * (mujoco.mjNEQDATA - 2),
                           solref=[0.005, 1.0])
     names = [b.name for b in grip.bodies if b.name]
     for i, a in enumerate(names):
@@ -116,10 +130,10 @@ def _make_parallel_linkage(grip: mujoco.MjSpec) -> None:
 def _patch_robot(robot: mujoco.MjSpec) -> None:
     """Replace torque motors by joint position servos; weightless links (gravity compensated)."""
     for act in list(robot.actuators):
-        act.delete()
+        robot.delete(act)
     for i, name in enumerate(ARM_JOINTS):
         joint = robot.joint(name)
-        joint.damping = 0.0
+        joint.damping = [0.0, 0.0, 0.0]
         joint.armature = 0.1
         act = robot.add_actuator(name=f"act_{name}", target=name,
                                  trntype=mujoco.mjtTrn.mjTRN_JOINT)

@@ -98,7 +98,8 @@ def _add_environment(spec: mujoco.MjSpec, config: SceneConfig) -> None:
     spec.stat.extent = 2.0
     spec.stat.center = [0.4, 0.0, 0.0]
     world = spec.worldbody
-    world.add_light(name="key_light", pos=[0.6, 0.0, 2.0], dir=[0, 0, -1], directional=True,
+    world.add_light(name="key_light", pos=[0.6, 0.0, 2.0], dir=[0, 0, -1],
+                    type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
                     castshadow=False, diffuse=[0.5, 0.5, 0.5], specular=[0.1, 0.1, 0.1])
     world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1],
                    pos=[0, 0, FLOOR_Z], rgba=list(config.floor_rgba))

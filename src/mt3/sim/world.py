@@ -129,7 +129,7 @@ class SimWorld:
 
     def _sync(self) -> None:
         """Forward after an external edit, round-tripping the state so that the live data is
-        exactly what `set_state(get_state())` gives (mujoco 3.3.0 otherwise keeps a different
+        exactly what `set_state(get_state())` gives (MuJoCo otherwise keeps a different
         warm start, and a replay from a recorded state would not be bit-identical)."""
         mujoco.mj_forward(self.model, self.data)
         self.set_state(self.get_state())

@@ -70,9 +70,9 @@ def build(body: mujoco.MjsBody, prefix: str, p: ButtonParams) -> None:
     cap = body.add_body()
     cap.name = f"{prefix}cap"
     j = _slide(cap, f"{prefix}press", -p.travel, 0.0)
-    j.stiffness = p.stiffness
+    j.stiffness = [p.stiffness, 0.0, 0.0]
     j.springref = 0.0
-    j.damping = 1.0
+    j.damping = [1.0, 0.0, 0.0]
     add_geom(cap, f"{prefix}cap", CYLINDER, (p.cap_radius, p.cap_height / 2), (0, 0, p.cap_top - p.cap_height / 2),
              p.cap_rgba, mass=0.02, friction=(1.0, 0.01, 0.001))
     # Latch: sits in the well under the cap; friction holds it wherever the cap pushed it.
@@ -81,7 +81,7 @@ def build(body: mujoco.MjsBody, prefix: str, p: ButtonParams) -> None:
     latch.gravcomp = 1.0  # only the cap moves it (friction alone would creep under gravity)
     lj = _slide(latch, f"{prefix}latch", -p.travel - 0.003, 0.0)
     lj.frictionloss = 0.3
-    lj.damping = 2.0
+    lj.damping = [2.0, 0.0, 0.0]
     top, bottom = p.base_height - 0.0005, zb + p.travel + 0.004
     add_geom(latch, f"{prefix}latch", BOX, (0.006, 0.006, (top - bottom) / 2), (0, 0, (top + bottom) / 2),
              (0.9, 0.1, 0.1, 1), mass=0.01)

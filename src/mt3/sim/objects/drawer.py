@@ -79,7 +79,7 @@ def build(body: mujoco.MjsBody, prefix: str, p: DrawerParams) -> None:
     j.axis = np.array([1.0, 0.0, 0.0])
     j.range = np.array([0.0, p.travel])
     j.limited = 1
-    j.damping = 3.0
+    j.damping = [3.0, 0.0, 0.0]
     j.frictionloss = 0.3
     j.armature = 0.05
     gap = 0.004
