@@ -12,9 +12,9 @@ import time
 import numpy as np
 
 from mt3.errors import DemoRejected
-from mt3.sim.demonstrator import record_demo
-from mt3.sim.skills import SKILLS
-from mt3.sim.tasks import SuiteConfig, TaskSuite
+from mt3.tasks.demonstrator import record_demo
+from mt3.tasks.registry import SKILLS
+from mt3.tasks.suite import SuiteConfig, TaskSuite
 
 
 def run(scenes: int, seed: int, skills: list[str]) -> list[tuple[str, int, int, float, list[str]]]:

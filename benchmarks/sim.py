@@ -13,7 +13,8 @@ import mujoco
 import numpy as np
 
 from mt3.sim.robot import SimRobot
-from mt3.sim.scene import TABLE_HEIGHT, SceneObject, build_world
+from mt3.sim.scene import TABLE_HEIGHT, SceneObject
+from mt3.sim.world import build_world
 
 HALF = 0.02
 

@@ -7,7 +7,8 @@ import pytest
 
 from mt3.errors import ConfigError
 from mt3.sim.camera import CameraConfig, DepthNoise, look_at
-from mt3.sim.scene import TABLE_HEIGHT, SceneObject, build_world
+from mt3.sim.scene import TABLE_HEIGHT, SceneObject
+from mt3.sim.world import build_world
 
 HALF = np.array([0.03, 0.05, 0.04])  # box half extents (m)
 

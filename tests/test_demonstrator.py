@@ -7,9 +7,9 @@ import pytest
 from mt3.data.demo import Demo
 from mt3.errors import DemoRejected
 from mt3.geometry import se3
-from mt3.sim.demonstrator import record_demo, record_suite, world_keyframes
-from mt3.sim.skills import SKILLS
-from mt3.sim.tasks import SuiteConfig, TaskSuite
+from mt3.tasks.demonstrator import record_demo, record_suite, world_keyframes
+from mt3.tasks.registry import SKILLS
+from mt3.tasks.suite import SuiteConfig, TaskSuite
 
 SUITE = TaskSuite(SuiteConfig(seed=0, n_instances=5))
 
@@ -46,7 +46,9 @@ def test_scripted_demo_succeeds_and_is_a_valid_mt3_demo(skill):
     p_obj = np.asarray(demo.metadata["T_world_obj"])[:3, 3]
     assert np.linalg.norm(np.median(pts, axis=0)[:2] - p_obj[:2]) < 0.25
     # The first pose is the scripted start (alignment) pose of this scene.
-    traj = world_keyframes(task, np.asarray(demo.metadata["T_world_obj"]))
+    held = demo.metadata["T_tcp_held"]  # held objects: the keyframes follow the grasp actually held
+    traj = world_keyframes(task, np.asarray(demo.metadata["T_world_obj"]),
+                           None if held is None else np.asarray(held))
     assert se3.translation_distance(demo.T_world_ee[0], traj.T_world_ee[0]) < 0.005
 
 
@@ -69,12 +71,13 @@ def test_a_failing_rollout_is_rejected():
     import dataclasses
 
     task = _task("press button", 0)
-    orig = task.skill.demonstrator
+    family = task.skill.family
 
-    def hover(p, sp):  # sabotaged script: stays at the start pose, never presses
-        return orig(p, sp)[:1] * 2
+    def hover(p, sp, q):  # sabotaged script: stays at the start pose, never presses
+        return family.demonstrator(p, sp, q)[:1] * 2
 
-    broken = dataclasses.replace(task, skill=dataclasses.replace(task.skill, demonstrator=hover))
+    broken_skill = dataclasses.replace(task.skill, family=dataclasses.replace(family, demonstrator=hover))
+    broken = dataclasses.replace(task, skill=broken_skill)
     with pytest.raises(DemoRejected, match="success check"):
         record_demo(broken, np.random.default_rng(0))
 

@@ -17,5 +17,9 @@ def test_mt3_learns_two_skills_from_one_demo_each(tmp_path):
     assert sum(e["success"] for e in episodes) >= 3, [(e["task"], e["failure"], e["error"]) for e in episodes]
     for e in episodes:
         assert e["attribution"]["same_skill"] is True
+    # The language step ran: evaluation commands are drawn from the phrasings, not the demo's.
+    from mt3.tasks.registry import SKILLS
+    assert all(e["command"] in SKILLS[e["skill"]].descriptions for e in episodes)
+    assert any(e["command"] != SKILLS[e["skill"]].description for e in episodes)
     report = (run_dir / "report.md").read_text()
     assert "| mt3 |" in report and (run_dir / "success_by_macro.png").exists()

@@ -5,9 +5,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import mt3.sim.env  # noqa: F401  (registers the id)
+import mt3.tasks.env  # noqa: F401  (registers the id)
 from mt3.errors import UnknownTask
-from mt3.sim.env import ENV_ID
+from mt3.tasks.env import ENV_ID
 
 
 @pytest.fixture(scope="module")

@@ -133,7 +133,7 @@ def test_resultative_forms_are_templates() -> None:
 
 def test_every_simulated_task_command_matches(matcher: SkillMatcher) -> None:
     """Each command the simulator's tasks use reaches its micro skill (templates or semantic)."""
-    from mt3.sim.skills import SKILLS
+    from mt3.tasks.registry import SKILLS
 
     assert set(SKILLS) == set(SKILLS_UNDER_TEST)
     for name, skill in SKILLS.items():

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from mt3.errors import SimError
-from mt3.sim.scene import TABLE_HEIGHT, SceneObject, build_world
+from mt3.sim.scene import TABLE_HEIGHT, SceneObject
+from mt3.sim.world import build_world
 
 
 def box(half=(0.02, 0.02, 0.02)):

@@ -9,7 +9,8 @@ from mt3.errors import IKFailed, PlanningFailed
 from mt3.robot.protocol import Robot
 from mt3.sim.assets import READY_QPOS
 from mt3.sim.robot import SimRobot
-from mt3.sim.scene import TABLE_HEIGHT, SceneObject, build_world
+from mt3.sim.scene import TABLE_HEIGHT, SceneObject
+from mt3.sim.world import build_world
 
 BOX_HALF = 0.02
 

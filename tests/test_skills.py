@@ -1,14 +1,18 @@
 """Micro skills: registry, object-frame demonstrators, honest success predicates on sim states."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from mt3.errors import UnknownTask
 from mt3.geometry import se3, so3
 from mt3.sim.objects import CATEGORIES, make_instance
-from mt3.sim.scene import TABLE_HEIGHT, SceneObject, build_world
-from mt3.sim.skills import SKILLS, TIP_BEYOND_TCP, SkillContext, get_skill, topdown
+from mt3.sim.scene import TABLE_HEIGHT, SceneObject
+from mt3.sim.world import build_world
+from mt3.tasks.family import TIP_BEYOND_TCP, SkillContext, topdown
+from mt3.tasks.registry import SKILLS, get_skill
 
 
 def test_registry_covers_the_required_macro_skills():
@@ -64,6 +68,9 @@ def world():
     spots = {"mug": (0.45, -0.3), "bowl": (0.75, -0.3), "drawer": (0.7, 0.15), "peg": (0.45, 0.35),
              "hole": (0.5, 0.0), "button": (0.8, 0.45)}
     insts = {c: make_instance(c, 1) for c in spots}
+    fit = SKILLS["insert peg into hole"].family.fit   # the hole made to fit its peg, as in a suite
+    insts["hole"] = dataclasses.replace(insts["hole"], params=fit(insts["hole"].params, insts["peg"].params,
+                                                                  SKILLS["insert peg into hole"].params))
     objs = [SceneObject(c, insts[c].builder(), se3.make_4dof(x, y, TABLE_HEIGHT, 0.3), free=CATEGORIES[c].free)
             for c, (x, y) in spots.items()]
     w = build_world(objs, render=False)
@@ -81,7 +88,8 @@ def _ctx(world, target, secondary=None):
 def test_open_and_close_read_the_drawer_joint(world):
     travel = world.insts["drawer"].params.travel
     ctx = _ctx(world, "drawer")
-    for frac, opened, closed in ((0.0, False, True), (0.4, False, False), (0.9, True, False)):
+    for frac, opened, closed in ((0.0, False, True), (0.25, False, False), (0.55, False, False),
+                                 (0.65, True, False), (0.9, True, False)):
         world.data.joint("drawer/slide").qpos[0] = frac * travel
         world.forward()
         assert SKILLS["open drawer"].success(world, ctx) is opened
@@ -99,18 +107,23 @@ def test_press_reads_the_latch(world):
     assert SKILLS["press button"].success(world, ctx)
 
 
-def test_insert_needs_depth_and_alignment(world):
+def test_insert_needs_depth_alignment_and_a_tight_fit(world):
     ctx = _ctx(world, "hole", "peg")
     hole = world.insts["hole"].params
     T_hole = world.object_pose("hole")
     skill = SKILLS["insert peg into hole"]
-    inside = T_hole @ se3.make_4dof(0, 0, hole.floor + 0.001, 0.0)
-    world.set_object_pose("peg", inside)
-    assert skill.success(world, ctx)
-    world.set_object_pose("peg", T_hole @ se3.make_4dof(0, 0, hole.height + 0.01, 0.0))
-    assert not skill.success(world, ctx)                        # above the rim
-    world.set_object_pose("peg", T_hole @ se3.make_4dof(hole.outer_half + 0.05, 0, 0.0, 0.0))
-    assert not skill.success(world, ctx)                        # beside the block
+
+    def peg_at(x=0.0, y=0.0, z=hole.floor + 0.001, yaw=0.0):
+        world.set_object_pose("peg", T_hole @ se3.make_4dof(x, y, z, yaw))
+        return skill.success(world, ctx)
+
+    assert peg_at()
+    assert peg_at(x=0.001) and peg_at(yaw=np.pi / 2)            # within the clearance; 4-fold symmetric
+    assert not peg_at(x=0.003)                                  # 3 mm off: through the wall
+    assert not peg_at(yaw=np.deg2rad(12))                       # turned: no 1.5 mm hole admits it
+    assert not peg_at(z=hole.height - 0.5 * hole.depth)         # only half way down
+    assert not peg_at(z=hole.height + 0.01)                     # above the rim
+    assert not peg_at(x=hole.outer_half + 0.05, z=0.0)          # beside the block
     world.set_object_pose("peg", se3.make_4dof(0.45, 0.35, TABLE_HEIGHT, 0.0))
 
 

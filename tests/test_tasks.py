@@ -10,8 +10,9 @@ from mt3.errors import ConfigError, UnknownTask
 from mt3.geometry import se3
 from mt3.sim.objects import CATEGORIES
 from mt3.sim.scene import TABLE_HEIGHT, TASK_SPACE_XY_HI, TASK_SPACE_XY_LO
-from mt3.sim.skills import SKILLS
-from mt3.sim.tasks import SuiteConfig, TaskSuite, make_episode
+from mt3.tasks.registry import SKILLS
+from mt3.tasks.episode import make_episode
+from mt3.tasks.suite import SuiteConfig, TaskSuite
 
 
 def _scene_summary(objects):

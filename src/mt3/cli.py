@@ -64,6 +64,7 @@ def bench(
     yaw: Optional[float] = typer.Option(None, help="Target yaw randomisation, ± degrees."),
     seed: int = typer.Option(0, help="Seed of the whole run."),
     depth_noise: bool = typer.Option(True, help="D415-like depth noise on every capture."),
+    perturb_grasp: bool = typer.Option(True, help="Held objects start at a grasp perturbed per episode."),
     max_steps: Optional[int] = typer.Option(None, help="Control steps per episode before it counts as failed (default 900)."),
     name: Optional[str] = typer.Option(None, help="Run name (default: the preset name)."),
     out: str = typer.Option("runs", help="Parent directory of the run directory."),
@@ -78,6 +79,7 @@ def bench(
         config = preset(suite, name=name or suite, methods=_csv(methods), skills=_csv(skills),
                         n_instances=instances, rollouts=rollouts, demos_per_task=demos_per_task,
                         yaw_range_deg=yaw, seed=seed, out=out, depth_noise=depth_noise, max_steps=max_steps,
+                        perturb_grasp=perturb_grasp,
                         checkpoints=dict(c.split("=", 1) for c in checkpoint) or None, encoder=encoder,
                         estimator=estimator)
         run_dir = run_bench(config, progress=rich_progress)
@@ -88,12 +90,28 @@ def bench(
 
 
 @sim_app.command("tasks")
-def sim_tasks(instances: int = 5, seed: int = 0) -> None:
-    """List the tasks of a suite (micro skill / instance, split)."""
-    from mt3.sim.tasks import SuiteConfig, TaskSuite
+def sim_tasks(
+    suite: str = typer.Option("all", help="Suite: a preset (quick, standard, controlled) or all."),
+    instances: Optional[int] = typer.Option(None, help="Instances per category (every fifth is unseen)."),
+    seed: int = typer.Option(0, help="Seed of the instances."),
+    list_tasks: bool = typer.Option(False, "--list", help="Also list every task."),
+) -> None:
+    """Counts per macro skill, micro skill and category of a suite (and its tasks with --list)."""
+    from mt3.tasks.suite import TaskSuite, suite_config
 
-    for task in TaskSuite(SuiteConfig(seed=seed, n_instances=instances)):
-        console.print(f"{task.id:40s} {task.split:7s} \"{task.description}\"")
+    try:
+        the_suite = TaskSuite(suite_config(suite, seed=seed, n_instances=instances))
+    except MT3Error as exc:
+        _fail(exc)
+    counts = the_suite.counts()
+    for title, table in (("macro skill", counts["macro"]), ("micro skill", counts["micro"]),
+                         ("category", counts["category"])):
+        console.print(f"[bold]{len(table)} {title}s[/bold]: " + ", ".join(f"{k} {v}" for k, v in table.items()))
+    console.print(f"[bold]{len(the_suite)} tasks[/bold] ({counts['split']['seen']} seen, "
+                  f"{counts['split']['unseen']} unseen) over {counts['instances']} object instances")
+    if list_tasks:
+        for task in the_suite:
+            console.print(f"{task.id:40s} {task.split:7s} \"{task.description}\"")
 
 
 @sim_app.command("show")
@@ -107,7 +125,8 @@ def sim_show(
     import numpy as np
     from PIL import Image
 
-    from mt3.sim.tasks import SuiteConfig, TaskSuite, make_episode
+    from mt3.tasks.episode import make_episode
+    from mt3.tasks.suite import SuiteConfig, TaskSuite
 
     try:
         the_task = TaskSuite(SuiteConfig(seed=0, n_instances=10))[task]
@@ -135,7 +154,7 @@ def demos_record(
     """Fill a DemoStore with scripted demos of the suite's seen tasks."""
     from mt3.data.store import DemoStore
     from mt3.eval.runner import preset, record_demos
-    from mt3.sim.tasks import TaskSuite
+    from mt3.tasks.suite import TaskSuite
 
     try:
         config = preset(suite, skills=_csv(skills), n_instances=instances, seed=seed)

@@ -24,7 +24,6 @@ from mt3.eval.report import write_report
 
 #: Scene streams: demo k of a task uses scene_rng(task, k); evaluation rollout k uses EVAL_STREAM + k.
 EVAL_STREAM = 1000
-SETTLE_STEPS = 15  # control periods of stillness before the success check (objects come to rest)
 
 
 @dataclass
@@ -36,6 +35,9 @@ class BenchConfig:
     methods: tuple[str, ...] = ("mt3",)
     skills: tuple[str, ...] | None = None
     n_instances: int = 5
+    per_macro: int | None = None
+    indices: tuple[int, ...] | None = None
+    perturb_grasp: bool = True
     demos_per_task: int = 1
     rollouts: int = 1
     yaw_range_deg: float = 45.0
@@ -60,14 +62,17 @@ class BenchConfig:
                 raise ConfigError(f"BenchConfig.{key} must be >= 1, got {getattr(self, key)}")
         if self.skills is not None:
             self.skills = tuple(self.skills)
+        if self.indices is not None:
+            self.indices = tuple(self.indices)
         for key, choices in (("encoder", ENCODER_CHOICES), ("estimator", ESTIMATOR_CHOICES)):
             if getattr(self, key) not in choices:
                 raise ConfigError(f"BenchConfig.{key}={getattr(self, key)!r}; choose one of {', '.join(choices)}")
 
     def suite_config(self):
-        from mt3.sim.tasks import SuiteConfig
+        from mt3.tasks.suite import SuiteConfig
 
         return SuiteConfig(seed=self.seed, n_instances=self.n_instances, skills=self.skills,
+                           per_macro=self.per_macro, indices=self.indices, perturb_grasp=self.perturb_grasp,
                            yaw_range_deg=self.yaw_range_deg, distractors=self.distractors, split="all")
 
     def to_dict(self) -> dict[str, Any]:
@@ -76,20 +81,20 @@ class BenchConfig:
         return out
 
 
-#: Named presets for `mt3 bench --suite`. "quick" is the default main job (<= 10 min on 2 cores).
-PRESETS: dict[str, dict[str, Any]] = {
-    "quick": dict(n_instances=5, rollouts=2),
-    "standard": dict(n_instances=10, rollouts=3),
-    "controlled": dict(n_instances=5, rollouts=3, yaw_range_deg=180.0),
-}
+#: Named presets for `mt3 bench --suite`: a suite preset of `mt3.tasks.suite.SUITES` plus the
+#: rollouts per task. "quick" is the default main job (<= 5 min on 2 cores).
+PRESETS: dict[str, dict[str, Any]] = {"quick": dict(rollouts=2), "standard": dict(rollouts=2),
+                                      "controlled": dict(rollouts=2), "all": dict(rollouts=2)}
 
 
 def preset(suite: str, **overrides: Any) -> BenchConfig:
-    """The BenchConfig of a named preset, with every non-None override applied."""
+    """The BenchConfig of a named preset, with every non-None override applied
+    (`mt3.tasks.suite.preset_fields`)."""
+    from mt3.tasks.suite import preset_fields
+
     if suite not in PRESETS:
         raise ConfigError(f"unknown suite preset {suite!r}; choose from {', '.join(PRESETS)}")
-    values = {**PRESETS[suite], "name": suite, **{k: v for k, v in overrides.items() if v is not None}}
-    return BenchConfig(**values)
+    return BenchConfig(**preset_fields(suite, **{**PRESETS[suite], "name": suite, **overrides}))
 
 
 ProgressFn = Callable[[str, int], Any]  # (phase description, total) -> context manager with .advance()
@@ -100,7 +105,7 @@ def record_demos(suite, tasks, store, demos_per_task: int, attempts: int, advanc
     """Record `demos_per_task` scripted demos per task (retrying rejected scenes) into `store`,
     embedded with `encoder` (default: mt3.api's)."""
     from mt3.api import MT3
-    from mt3.sim.demonstrator import record_demo
+    from mt3.tasks.demonstrator import record_demo
 
     teacher = MT3(store, encoder=encoder)
     log = []
@@ -135,16 +140,15 @@ def _truth_of_demo(store, demo_id: str | None) -> tuple[Truth | None, np.ndarray
 def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps: int,
                      depth_noise: bool = True) -> dict[str, Any]:
     """Run evaluation rollout k of `task` with `policy`; return the episode record."""
-    from mt3.sim.tasks import make_episode
+    from mt3.tasks.episode import make_episode
 
     t0 = time.perf_counter()
     episode = make_episode(task, suite.scene_rng(task, EVAL_STREAM + k), depth_noise=depth_noise)
     try:
         gt = task.ground_truth(episode.world)
         live = Truth(task.skill.name, task.instance.category, task.instance.id, gt["T_world_obj"])
-        rollout = run_policy(policy, episode.robot, task.description, max_steps=max_steps)
-        episode.robot.hold(SETTLE_STEPS)
-        success = rollout.completed and episode.success()
+        rollout = run_policy(policy, episode.robot, episode.command, max_steps=max_steps)
+        success = episode.settle_and_check() and rollout.completed
     finally:
         episode.world.close()
     demo_truth, T_demo0, points_demo = _truth_of_demo(store, rollout.plan.demo_id if rollout.plan else None)
@@ -153,7 +157,7 @@ def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps:
     return {
         "method": method, "task": task.id, "skill": task.skill.name, "macro": task.skill.macro,
         "category": task.instance.category, "instance": task.instance.id, "split": task.split,
-        "rollout": k, "command": task.description, "success": bool(success), "failure": attribution.stage,
+        "rollout": k, "command": episode.command, "success": bool(success), "failure": attribution.stage,
         "attribution": attribution.to_json(), "error": rollout.error, "n_steps": rollout.n_steps,
         "timings": timings, "plan": rollout.plan.to_json() if rollout.plan else None,
         "truth": {"T_world_obj": live.T_world_obj.tolist()},
@@ -164,7 +168,7 @@ def run_bench(config: BenchConfig, progress: ProgressFn | None = None) -> Path:
     """Run the whole benchmark; return the run directory."""
     from mt3.data.store import DemoStore
     from mt3.policies.registry import make_policy
-    from mt3.sim.tasks import TaskSuite
+    from mt3.tasks.suite import TaskSuite
 
     progress = progress or (lambda description, total: nullcontext(_Counter()))
     suite = TaskSuite(config.suite_config())

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Callable
+from typing import Callable
 
 import mujoco
 import numpy as np
@@ -16,9 +16,6 @@ import numpy as np
 from mt3.errors import SimError
 from mt3.sim import assets
 from mt3.sim.camera import CameraConfig, mujoco_camera_quat_wxyz
-
-if TYPE_CHECKING:
-    from mt3.sim.world import SimWorld
 
 TABLE_HEIGHT = -0.10
 TASK_SPACE_XY_LO = (0.40, -0.40)
@@ -156,22 +153,3 @@ def build_spec(objects: list[SceneObject], config: SceneConfig | None = None) ->
     for obj in objects:
         _add_object(spec, obj)
     return spec
-
-
-def build_world(objects: list[SceneObject], *, seed: int = 0, depth_noise: bool = False,
-                render: bool = True, config: SceneConfig | None = None) -> "SimWorld":
-    """Compile the scene and wrap it in a `SimWorld` with the arm at home and the gripper open.
-
-    seed drives the world's RNG (depth noise, `world.rng`); the same seed gives the same model
-    and state. render=False skips the OpenGL renderer (capture() then raises SimError).
-    """
-    from mt3.sim.world import SimWorld
-
-    config = config or SceneConfig()
-    spec = build_spec(objects, config)
-    try:
-        model = spec.compile()
-    except ValueError as exc:
-        raise SimError(f"MuJoCo could not compile the scene: {exc}") from exc
-    return SimWorld(model, objects=objects, seed=seed, depth_noise=depth_noise, render=render,
-                    camera=config.camera)

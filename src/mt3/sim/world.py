@@ -15,7 +15,7 @@ from mt3.robot.protocol import Observation
 from mt3.sim import assets
 from mt3.sim.camera import T_MJCAM_CVCAM, CameraConfig, CameraRenderer, DepthNoise
 from mt3.sim.scene import (HEAD_CAMERA, TABLE_HEIGHT, TASK_SPACE_HEIGHT, TASK_SPACE_XY_HI,
-                           TASK_SPACE_XY_LO, SceneObject, pose_to_pos_quat)
+                           TASK_SPACE_XY_LO, SceneConfig, SceneObject, build_spec, pose_to_pos_quat)
 
 GRIPPER_CTRL_MAX = 0.8  # finger joint angle (rad) when fully closed
 _STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -317,3 +317,20 @@ class SimWorld:
             self.close()
         except Exception:
             pass
+
+
+def build_world(objects: list[SceneObject], *, seed: int = 0, depth_noise: bool = False,
+                render: bool = True, config: SceneConfig | None = None) -> SimWorld:
+    """Compile the scene and wrap it in a `SimWorld` with the arm at home and the gripper open.
+
+    seed drives the world's RNG (depth noise, `world.rng`); the same seed gives the same model
+    and state. render=False skips the OpenGL renderer (capture() then raises SimError).
+    """
+    config = config or SceneConfig()
+    spec = build_spec(objects, config)
+    try:
+        model = spec.compile()
+    except ValueError as exc:
+        raise SimError(f"MuJoCo could not compile the scene: {exc}") from exc
+    return SimWorld(model, objects=objects, seed=seed, depth_noise=depth_noise, render=render,
+                    camera=config.camera)

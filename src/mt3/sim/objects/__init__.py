@@ -8,17 +8,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from mt3.sim.objects import bowl, button, distractors, drawer, mug, peg
+from mt3.sim.objects import articulated_library, bowl, button, distractors, drawer, mug, peg, rigid_library
 from mt3.sim.objects.base import Category, ObjectInstance, instance_rng, lookup, split_of
 
-CATEGORIES: dict[str, Category] = {
-    "mug": Category("mug", mug.sample, mug.build, free=True),
-    "bowl": Category("bowl", bowl.sample, bowl.build, free=True),
-    "drawer": Category("drawer", drawer.sample, drawer.build, free=False, faces_robot=True),
-    "peg": Category("peg", peg.sample_peg, peg.build_peg, free=True),
+CORE: dict[str, Category] = {
+    "mug": Category("mug", mug.sample, mug.build, free=True, tags=frozenset({"graspable", "container"})),
+    "bowl": Category("bowl", bowl.sample, bowl.build, free=True, tags=frozenset({"container"})),
+    "drawer": Category("drawer", drawer.sample, drawer.build, free=False, faces_robot=True,
+                       tags=frozenset({"articulated"}), joints=("slide",)),
+    "peg": Category("peg", peg.sample_peg, peg.build_peg, free=True, tags=frozenset({"graspable"})),
     "hole": Category("hole", peg.sample_hole, peg.build_hole, free=False),
-    "button": Category("button", button.sample, button.build, free=False),
+    "button": Category("button", button.sample, button.build, free=False,
+                       tags=frozenset({"articulated"}), joints=("press", "latch")),
 }
+#: Every category: the core six, the rigid library and the articulated library.
+CATEGORIES: dict[str, Category] = {**CORE, **rigid_library.CATEGORIES, **articulated_library.CATEGORIES}
 
 
 def builder_for(category: str):

@@ -78,6 +78,17 @@ def quat_y(angle: float) -> np.ndarray:
     return np.array([np.cos(angle / 2), 0.0, np.sin(angle / 2), 0.0])
 
 
+#: Affordance tags a category may carry; the benchmark's macro families pick their objects by them.
+#: Each tag promises attributes on the category's params (object frame, metres):
+#:   graspable:  `grasp_pose` (4, 4) T_obj_tcp of a top-down pinch (EE z down, fingers closing along
+#:               EE y, TCP at the pad centre) and `grasp_width`, the span closed across (<= 0.085);
+#:   container:  `inner_radius` (a free disc inside) and `floor_height` (z of the inner floor);
+#:   surface:    `top_height` (z of a flat top things can rest on) and `top_radius` (its free radius);
+#:   articulated: joints named f"{label}/<suffix>" (listed in `Category.joints`).
+#: Every params class has `footprint_radius`, `height` (z of its top) and `rgba`.
+TAGS = frozenset({"graspable", "container", "surface", "articulated", "mesh"})
+
+
 @dataclass(frozen=True)
 class Category:
     """A registered object category.
@@ -85,7 +96,8 @@ class Category:
     sample(rng) -> params (frozen dataclass with a `footprint_radius` property, metres);
     build(body, prefix, params) fills an MjSpec body (body frame == object frame).
     free: movable (freejoint) or welded to the table. faces_robot: the +x front must be
-    turned toward the robot base when placing. joints: joint name suffixes it creates.
+    turned toward the robot base when placing. tags: affordances (see `TAGS`). joints: the
+    joint name suffixes it creates.
     """
 
     name: str
@@ -93,7 +105,14 @@ class Category:
     build: Callable[[mujoco.MjsBody, str, Any], None]
     free: bool = True
     faces_robot: bool = False
-    n_instances: int = 5
+    n_instances: int = 7
+    tags: frozenset = frozenset()
+    joints: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        unknown = set(self.tags) - TAGS
+        if unknown:
+            raise ValueError(f"category {self.name!r}: unknown tags {sorted(unknown)}; known: {sorted(TAGS)}")
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,25 @@ class BowlParams:
     def footprint_radius(self) -> float:
         return self.inner_radius + self.wall_thickness + self.wall_height * np.sin(self.flare) + 0.01
 
+    @property
+    def height(self) -> float:
+        return self.floor_height + self.wall_height * np.cos(self.flare)
+
+    @property
+    def grasp_pose(self) -> np.ndarray:
+        """(4, 4) T_obj_tcp pinching the rim wall on +x (wall segment 0) from above, fingers along x.
+
+        The bowl is too wide to grasp across; one finger goes inside, one outside that wall."""
+        from mt3.tasks.family import topdown   # lazy: mt3.tasks imports the object registry
+
+        z = self.height - 0.013                                   # pads just below the rim
+        r = self.inner_radius + self.wall_thickness / 2 + (z - self.floor_height) * np.tan(self.flare)
+        return topdown((r, 0.0, z), 0.0)
+
+    @property
+    def grasp_width(self) -> float:
+        return self.wall_thickness / np.cos(self.flare)   # the tilted wall's span along x
+
 
 def sample(rng: np.random.Generator) -> BowlParams:
     return BowlParams(

@@ -30,6 +30,27 @@ class MugParams:
         """z of a top-down rim grasp point (fingers straddle the body below the rim)."""
         return self.height - 0.025
 
+    @property
+    def grasp_pose(self) -> np.ndarray:
+        """(4, 4) T_obj_tcp of that rim grasp, fingers closing across the body, square to the handle."""
+        from mt3.tasks.family import topdown   # lazy: mt3.tasks imports the object registry
+
+        return topdown((0.0, 0.0, self.grasp_height), self.handle_yaw + np.pi / 2)
+
+    @property
+    def grasp_width(self) -> float:
+        return 2 * self.radius
+
+    @property
+    def inner_radius(self) -> float:
+        """Radius of the dark opening disc on top (the body is a solid proxy: its inside is that disc)."""
+        return self.radius * 0.82
+
+    @property
+    def floor_height(self) -> float:
+        """z things put "in" the mug rest at: the top of the solid proxy."""
+        return self.height
+
 
 def sample(rng: np.random.Generator) -> MugParams:
     radius = float(rng.uniform(0.026, 0.034))

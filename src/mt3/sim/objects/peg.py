@@ -30,6 +30,21 @@ class PegParams:
         """z (peg frame) of the top-down grasp point."""
         return self.length - 0.018
 
+    @property
+    def height(self) -> float:
+        return self.length
+
+    @property
+    def grasp_pose(self) -> np.ndarray:
+        """(4, 4) T_obj_tcp at `grasp_height`, fingers closing across the x faces."""
+        from mt3.tasks.family import topdown   # lazy: mt3.tasks imports the object registry
+
+        return topdown((0.0, 0.0, self.grasp_height), 0.0)
+
+    @property
+    def grasp_width(self) -> float:
+        return 2 * self.half_side
+
 
 @dataclass(frozen=True)
 class HoleParams:

@@ -17,8 +17,9 @@ import numpy as np
 from mt3.data.demo import Demo
 from mt3.errors import DemoRejected, PlanningFailed
 from mt3.geometry import se3
-from mt3.sim.skills import Keyframe
-from mt3.sim.tasks import Episode, Task, TaskSuite, make_episode, teleport_arm
+from mt3.tasks.episode import Episode, make_episode, teleport_arm
+from mt3.tasks.family import Keyframe
+from mt3.tasks.suite import Task, TaskSuite
 
 ROBOT_NAME = "sawyer+robotiq85"
 MAX_ROT_SPEED = 1.0        # rad/s during interpolation
@@ -34,14 +35,22 @@ class ScriptedTrajectory:
     keyframes: list[Keyframe]
 
 
-def world_keyframes(task: Task, T_world_obj: np.ndarray) -> ScriptedTrajectory:
-    """Keyframes mapped to the world; poses turned by pi about the EE z axis when that keeps the
-    wrist nearer its home yaw (a parallel gripper is symmetric, the object frame is not)."""
+def world_keyframes(task: Task, T_world_obj: np.ndarray, T_tcp_held: np.ndarray | None = None
+                    ) -> ScriptedTrajectory:
+    """Keyframes mapped to the world.
+
+    With a held object, the family's keyframes assume its nominal grasp; they are corrected for
+    the grasp actually held (`T_tcp_held`, the object in the TCP frame), so the object follows its
+    intended path: T_world_tcp = T_world_tcp_nominal @ T_tcp_obj_nominal @ T_obj_tcp_held.
+    Without one, poses are turned by pi about the EE z axis when that keeps the wrist nearer its
+    home yaw (a parallel gripper is symmetric, the object frame is not)."""
     sec = task.secondary.params if task.secondary is not None else None
     keys = task.skill.demonstrator(task.instance.params, sec)
     Ts = np.stack([T_world_obj @ k.T_obj_ee for k in keys])
+    if T_tcp_held is not None:
+        T_tcp_obj_nominal = se3.inverse(task.skill.secondary_grasp(sec))
+        return ScriptedTrajectory(Ts @ T_tcp_obj_nominal @ se3.inverse(T_tcp_held), keys)
     # Ready posture: fingers close along world x (EE y = world x); keep EE y within 90 deg of it.
-    # (Held mugs and square pegs look the same turned by pi.)
     if Ts[0][0, 1] < 0:
         Ts = Ts @ se3.make(np.diag([-1.0, -1.0, 1.0]), np.zeros(3))
     return ScriptedTrajectory(Ts, keys)
@@ -109,9 +118,10 @@ def record_demo(task: Task, rng: np.random.Generator, depth_noise: bool = False)
     captured frame if `depth_noise`). Raises DemoRejected."""
     t0 = time.perf_counter()
     seed = int(rng.integers(2**31))
-    episode = make_episode(task, np.random.default_rng(seed), render=True, depth_noise=depth_noise)
+    episode = make_episode(task, np.random.default_rng(seed), render=True, depth_noise=depth_noise,
+                           phrasing=0)
     world = episode.world
-    traj = world_keyframes(task, world.object_pose(task.target))
+    traj = world_keyframes(task, world.object_pose(task.target), episode.T_tcp_held)
     # The first frame is taken with the arm still at home, as at test time, so the arm does not
     # occlude the object it is about to touch; recording then starts at the start pose.
     obs = world.capture()
@@ -123,15 +133,16 @@ def record_demo(task: Task, rng: np.random.Generator, depth_noise: bool = False)
     go_to_start(episode, traj)
     sim_state = world.get_state()
     T_world_ee, gripper = execute(episode, traj)
-    if not task.success(world):
+    if not episode.settle_and_check():
         raise DemoRejected(f"task {task.id}: scripted rollout failed its success check (scene seed {seed})")
     return Demo(
-        description=task.description, skill=task.skill.name, object_name=task.target,
+        description=episode.command, skill=task.skill.name, object_name=task.target,
         rgb=obs.rgb, depth=obs.depth, mask=mask, K=obs.K, T_world_cam=obs.T_world_cam,
         T_world_ee=T_world_ee, gripper=gripper, rate_hz=episode.robot.control_hz, sim_state=sim_state,
         metadata={"task": task.id, "instance": task.instance.id, "category": task.instance.category,
                   "split": task.split, "seed": seed, "source": "scripted", "robot": ROBOT_NAME,
                   "camera": "head_camera", "T_world_obj": T_world_obj.tolist(), "secondary_instance": task.secondary.id if task.secondary else None,
+                  "T_tcp_held": None if episode.T_tcp_held is None else episode.T_tcp_held.tolist(),
                   "record_time_s": round(time.perf_counter() - t0, 3)},
     )
 

@@ -1,16 +1,17 @@
-"""Tasks (a micro skill on one object instance), the seeded `TaskSuite`, and episode setup.
+"""Tasks (a micro skill on one object instance) and the seeded `TaskSuite`.
 
 `TaskSuite(SuiteConfig(seed=0, n_instances=5))` enumerates skill x instance tasks from the
 registries (`SKILLS`, `CATEGORIES`); nothing is written per task. `task.make_scene(rng)`
 places the target anywhere in the 80 x 45 cm task space (yaw within +-yaw_range, fronts of
-articulated objects turned toward the robot) and 5-20 non-overlapping distractors.
-`make_episode(task, rng)` builds the world, the robot, the initial joint states and (for
-two-object skills) puts the secondary object in the closed gripper.
+articulated objects turned toward the robot) and 5-20 non-overlapping distractors, which may
+be other instances of the target's category (never the same instance).
+`mt3.tasks.episode.make_episode(task, rng)` builds the world from a scene.
 """
 from __future__ import annotations
 
+import dataclasses
 import zlib
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
@@ -18,8 +19,10 @@ import numpy as np
 from mt3.errors import ConfigError, SimError
 from mt3.geometry import se3
 from mt3.sim.objects import CATEGORIES, ObjectInstance, make_distractor, make_instance
+from mt3.sim.objects.base import lookup
 from mt3.sim.scene import TABLE_HEIGHT, TASK_SPACE_XY_HI, TASK_SPACE_XY_LO, SceneObject
-from mt3.sim.skills import SKILLS, MicroSkill, SkillContext, get_skill
+from mt3.tasks.family import MicroSkill, SkillContext
+from mt3.tasks.registry import SKILLS, get_skill
 
 SPLITS = ("seen", "unseen", "all")
 PARK_POSE = se3.make_4dof(0.2, 0.6, TABLE_HEIGHT + 0.6, 0.0)   # secondary objects before the grasp
@@ -34,7 +37,11 @@ CLUTTER_XY_LO, CLUTTER_XY_HI = (0.33, -0.52), (0.95, 0.52)
 class SuiteConfig:
     """seed: everything (instances, scenes) derives from it. n_instances per category.
     skills: names (None = all registered). yaw_range_deg: +- range of the target yaw.
-    distractors: (min, max) count. split: "seen", "unseen" or "all" instances."""
+    distractors: (min, max) count. split: "seen", "unseen" or "all" instances.
+    perturb_grasp: held objects start at a grasp perturbed per episode (+-1 cm, +-10 deg).
+    same_category: chance that a scene holds 1-2 other instances of the target's category among
+    its distractors. per_macro: with `skills` None, only the first k registered micro skills of
+    each macro skill. indices: explicit instance indices (instead of 0..n_instances-1)."""
 
     seed: int = 0
     n_instances: int = 5
@@ -42,6 +49,10 @@ class SuiteConfig:
     yaw_range_deg: float = 45.0
     distractors: tuple[int, int] = (5, 20)
     split: str = "all"
+    perturb_grasp: bool = True
+    same_category: float = 0.5
+    per_macro: int | None = None
+    indices: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.n_instances < 1:
@@ -52,15 +63,41 @@ class SuiteConfig:
         if not 0 <= lo <= hi:
             raise ConfigError(f"SuiteConfig.distractors must be (min, max) with 0 <= min <= max, got {self.distractors}")
         self.distractors = (lo, hi)
+        if not 0.0 <= float(self.same_category) <= 1.0:
+            raise ConfigError(f"SuiteConfig.same_category is a probability, got {self.same_category}")
         if self.split not in SPLITS:
             raise ConfigError(f"SuiteConfig.split must be one of {SPLITS}, got {self.split!r}")
         if self.skills is not None:
             self.skills = tuple(get_skill(s).name for s in self.skills)
+        if self.per_macro is not None and int(self.per_macro) < 1:
+            raise ConfigError(f"SuiteConfig.per_macro must be >= 1, got {self.per_macro}")
+        if self.indices is not None:
+            self.indices = tuple(int(i) for i in self.indices)
+            if not self.indices or min(self.indices) < 0:
+                raise ConfigError(f"SuiteConfig.indices must be non-negative instance indices, got {self.indices}")
+
+    def skill_names(self) -> tuple[str, ...]:
+        """The micro skills this config selects, in registry order."""
+        if self.skills is not None:
+            return self.skills
+        if self.per_macro is None:
+            return tuple(SKILLS)
+        taken: dict[str, int] = {}
+        out = []
+        for name, skill in SKILLS.items():
+            if taken.get(skill.macro, 0) < self.per_macro:
+                taken[skill.macro] = taken.get(skill.macro, 0) + 1
+                out.append(name)
+        return tuple(out)
+
+    def instance_indices(self) -> tuple[int, ...]:
+        return self.indices if self.indices is not None else tuple(range(self.n_instances))
 
     def to_dict(self) -> dict:
         d = asdict(self)
         d["skills"] = list(self.skills) if self.skills is not None else None
         d["distractors"] = list(self.distractors)
+        d["indices"] = list(self.indices) if self.indices is not None else None
         return d
 
     @classmethod
@@ -68,9 +105,38 @@ class SuiteConfig:
         d = dict(d)
         if d.get("skills") is not None:
             d["skills"] = tuple(d["skills"])
-        if "distractors" in d:
-            d["distractors"] = tuple(d["distractors"])
+        for key in ("distractors", "indices"):
+            if d.get(key) is not None:
+                d[key] = tuple(d[key])
         return cls(**d)
+
+
+#: Suite presets (the `SuiteConfig` fields they set). quick: one micro skill per macro skill, 2 seen
+#: + 1 unseen instance each; standard: up to 3 micro skills per macro skill, 5 instances (4 + 1);
+#: controlled: quick with the target yaw over +-180 deg.
+SUITES: dict[str, dict[str, Any]] = {
+    "quick": dict(per_macro=1, indices=(0, 1, 4)),
+    "standard": dict(per_macro=3, n_instances=5),
+    "controlled": dict(per_macro=1, indices=(0, 1, 4), yaw_range_deg=180.0),
+    "all": dict(),
+}
+
+
+def preset_fields(name: str, **overrides: Any) -> dict[str, Any]:
+    """A suite preset's fields with every non-None override applied; explicit `skills` replace
+    its `per_macro` selection and an explicit `n_instances` its `indices`."""
+    fields = dict(lookup(SUITES, name, "suite preset"))
+    given = {k: v for k, v in overrides.items() if v is not None}
+    if "skills" in given:
+        fields.pop("per_macro", None)
+    if "n_instances" in given:
+        fields.pop("indices", None)
+    return {**fields, **given}
+
+
+def suite_config(name: str, **overrides: Any) -> SuiteConfig:
+    """The SuiteConfig of a preset (see `preset_fields`)."""
+    return SuiteConfig(**preset_fields(name, **overrides))
 
 
 @dataclass(frozen=True)
@@ -82,6 +148,8 @@ class Task:
     secondary: ObjectInstance | None = None
     yaw_range_deg: float = 45.0
     distractors: tuple[int, int] = (5, 20)
+    perturb_grasp: bool = True
+    same_category: float = 0.5
 
     @property
     def id(self) -> str:
@@ -89,6 +157,7 @@ class Task:
 
     @property
     def description(self) -> str:
+        """The first phrasing: the command a demonstration records."""
         return self.skill.description
 
     @property
@@ -135,19 +204,34 @@ class Task:
         circles = [(center, self.instance.footprint_radius + TARGET_MARGIN)]
         n = int(rng.integers(self.distractors[0], self.distractors[1] + 1))
         lo, hi = np.array(CLUTTER_XY_LO), np.array(CLUTTER_XY_HI)
+        kin = self._same_category_count(n, rng)
         for k in range(n):
-            inst, xy = self._place_distractor(k, rng, circles, lo, hi)
+            inst, xy = self._place_distractor(k, rng, circles, lo, hi, same=k < kin)
             circles.append((xy, inst.footprint_radius))
             objects.append(SceneObject(f"distractor_{k}", inst.builder(),
                                        se3.make_4dof(xy[0], xy[1], TABLE_HEIGHT, rng.uniform(-np.pi, np.pi)),
-                                       free=True, category="distractor"))
+                                       free=True, category=inst.category))
         return objects
 
+    def _same_category_count(self, n: int, rng: np.random.Generator) -> int:
+        """How many distractors are other instances of the target's category (free categories only)."""
+        if not CATEGORIES[self.instance.category].free or rng.uniform() >= self.same_category:
+            return 0
+        return min(n, int(rng.integers(1, 3)))
+
+    def _kin(self, rng: np.random.Generator) -> ObjectInstance:
+        """Another instance of the target's category (a different index, never the same instance)."""
+        index = (self.instance.index + 1 + int(rng.integers(20))) % 21
+        if index == self.instance.index:
+            index = (index + 1) % 21
+        return make_instance(self.instance.category, index, self.instance.seed)
+
     def _place_distractor(self, k: int, rng: np.random.Generator, circles: list, lo: np.ndarray,
-                          hi: np.ndarray) -> tuple[ObjectInstance, np.ndarray]:
-        """A distractor and a free xy for it (rejection sampling; a new shape when one does not fit)."""
+                          hi: np.ndarray, same: bool = False) -> tuple[ObjectInstance, np.ndarray]:
+        """A distractor (a clutter primitive, or with `same` an instance of the target's category)
+        and a free xy for it (rejection sampling; a new object when one does not fit)."""
         for _ in range(10):
-            inst = make_distractor(k, rng)
+            inst = self._kin(rng) if same else make_distractor(k, rng)
             r = inst.footprint_radius
             for _ in range(200):
                 xy = rng.uniform(lo + r, hi - r)
@@ -160,7 +244,7 @@ class Task:
         return SkillContext(target=self.target, params=self.instance.params,
                             secondary=self.secondary.category if self.secondary else None,
                             secondary_params=self.secondary.params if self.secondary else None,
-                            rest_z=float(world.table_height))
+                            rest_z=float(world.table_height), skill_params=self.skill.params)
 
     def success(self, world: Any) -> bool:
         """The micro skill's success predicate on the current simulator state."""
@@ -182,16 +266,19 @@ class TaskSuite:
     def __init__(self, config: SuiteConfig | None = None):
         self.config = config or SuiteConfig()
         c = self.config
-        names = c.skills if c.skills is not None else tuple(SKILLS)
         self.tasks: list[Task] = []
-        for name in names:
+        for name in c.skill_names():
             skill = SKILLS[name]
-            for i in range(c.n_instances):
+            for i in c.instance_indices():
                 inst = make_instance(skill.category, i, c.seed)
                 if c.split != "all" and inst.split != c.split:
                     continue
                 sec = make_instance(skill.secondary, i, c.seed) if skill.secondary else None
-                self.tasks.append(Task(skill, inst, sec, c.yaw_range_deg, c.distractors))
+                if sec is not None:  # a receptacle made to fit its held object (a hole to its peg)
+                    inst = dataclasses.replace(inst, params=skill.family.fit(inst.params, sec.params,
+                                                                             skill.params))
+                self.tasks.append(Task(skill, inst, sec, c.yaw_range_deg, c.distractors,
+                                       c.perturb_grasp, c.same_category))
         self._by_id = {t.id: t for t in self.tasks}
 
     def __len__(self) -> int:
@@ -202,8 +289,6 @@ class TaskSuite:
 
     def __getitem__(self, key: int | str) -> Task:
         if isinstance(key, str):
-            from mt3.sim.objects.base import lookup
-
             return lookup(self._by_id, key, "task")
         return self.tasks[key]
 
@@ -213,70 +298,23 @@ class TaskSuite:
     def skills(self) -> list[str]:
         return list(dict.fromkeys(t.skill.name for t in self.tasks))
 
+    def counts(self) -> dict[str, Any]:
+        """Tasks per macro skill, micro skill, category and split; distinct object instances."""
+        def tally(key) -> dict[str, int]:
+            out: dict[str, int] = {}
+            for t in self.tasks:
+                out[key(t)] = out.get(key(t), 0) + 1
+            return out
+
+        instances = {t.instance.id for t in self.tasks} | {t.secondary.id for t in self.tasks if t.secondary}
+        split = {"seen": 0, "unseen": 0, **tally(lambda t: t.split)}
+        return {"macro": tally(lambda t: t.skill.macro), "micro": tally(lambda t: t.skill.name),
+                "category": tally(lambda t: t.instance.category), "split": split,
+                "instances": len(instances)}
+
     def scene_rng(self, task: Task, episode: int) -> np.random.Generator:
         """The generator for scene `episode` of a task: depends on (suite seed, task id, episode)
         only, so a task gets the same scenes in any suite (skill filter, split) with that seed."""
         return np.random.default_rng([self.config.seed, zlib.crc32(task.id.encode()), int(episode)])
 
 
-@dataclass
-class Episode:
-    """A built world + robot for one task, ready to run (robot at home, physics settled)."""
-
-    world: Any
-    robot: Any
-    task: Task
-    info: dict = field(default_factory=dict)
-
-    def success(self) -> bool:
-        return self.task.success(self.world)
-
-
-def make_episode(task: Task, rng: np.random.Generator, render: bool = True, depth_noise: bool = False) -> Episode:
-    """Build the scene, reset the robot to home, set initial joints, grasp the secondary, settle."""
-    from mt3.sim.robot import SimRobot
-    from mt3.sim.scene import build_world
-
-    objects = task.make_scene(rng)
-    world = build_world(objects, seed=int(rng.integers(2**31)), depth_noise=depth_noise, render=render)
-    robot = SimRobot(world, seed=int(rng.integers(2**31)))
-    for suffix, q in task.skill.initial_joints(task.instance.params).items():
-        name = f"{task.target}/{suffix}"
-        world.data.joint(name).qpos[0] = q
-    world.forward()
-    if task.secondary is not None:
-        grasp_secondary(world, robot, task)
-    robot.hold(10)
-    return Episode(world, robot, task, {"n_objects": len(objects)})
-
-
-def teleport_arm(world: Any, robot: Any, T_world_ee: np.ndarray, carry: str | None = None) -> None:
-    """Move the arm to T_world_ee by IK without simulating the motion; a held object (`carry`)
-    keeps its pose relative to the EE. Raises IKFailed if unreachable."""
-    T_ee_obj = None
-    if carry is not None:
-        T_ee_obj = se3.inverse(world.T_world_ee) @ world.object_pose(carry)
-    q = robot.solve_ik(T_world_ee)[0]
-    world.set_arm_qpos(q)
-    if T_ee_obj is not None:
-        world.set_object_pose(carry, world.T_world_ee @ T_ee_obj)
-
-
-def grasp_secondary(world: Any, robot: Any, task: Task) -> None:
-    """Put the secondary object between the open fingers at the home pose (out of the head
-    camera's view) and close the gripper on it."""
-    label = task.secondary.category
-    T_obj_ee = task.skill.secondary_grasp(task.secondary.params)
-    T_world_obj = world.T_world_ee @ se3.inverse(T_obj_ee)
-    world.set_gripper(1.0)
-    prev = world.gripper_state
-    for k in range(60):            # pin the object while the fingers close (until they settle)
-        world.set_object_pose(label, T_world_obj)
-        robot.hold(1)
-        now = world.gripper_state
-        if k >= 5 and abs(now - prev) < 1e-3:
-            break
-        prev = now
-    robot.hold(10)
-    if not world.grasped(label):
-        raise SimError(f"task {task.id}: the {label} did not stay in the gripper at reset")

@@ -6,7 +6,7 @@ delta (scaled by `max_translation` m), rotation-vector delta (scaled by `max_rot
 applied to the current EE target, and gripper (> 0 close, <= 0 open). Reward 1 on success,
 terminated on success, truncated after `max_steps` control periods (30 Hz).
 
-`import mt3.sim.env` registers the id; `gymnasium.make("mt3/SimTabletop-v0", task="open drawer/drawer-00")`.
+`import mt3.tasks.env` registers the id; `gymnasium.make("mt3/SimTabletop-v0", task="open drawer/drawer-00")`.
 """
 from __future__ import annotations
 
@@ -18,7 +18,8 @@ from gymnasium import spaces
 
 from mt3.errors import ConfigError
 from mt3.geometry import se3, so3
-from mt3.sim.tasks import Episode, SuiteConfig, TaskSuite, make_episode
+from mt3.tasks.episode import Episode, make_episode
+from mt3.tasks.suite import SuiteConfig, TaskSuite
 
 ENV_ID = "mt3/SimTabletop-v0"
 
@@ -61,7 +62,7 @@ class SimTabletopEnv(gym.Env):
 
     def _info(self) -> dict[str, Any]:
         t = self.episode.task
-        return {"task": t.id, "description": t.description, "skill": t.skill.name, "split": t.split,
+        return {"task": t.id, "description": self.episode.command, "skill": t.skill.name, "split": t.split,
                 "success": t.success(self.episode.world)}
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -106,7 +107,7 @@ class SimTabletopEnv(gym.Env):
 def register() -> None:
     """Register `mt3/SimTabletop-v0` with gymnasium (idempotent)."""
     if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point="mt3.sim.env:SimTabletopEnv")
+        gym.register(id=ENV_ID, entry_point="mt3.tasks.env:SimTabletopEnv")
 
 
 register()

@@ -1,0 +1,9 @@
+"""The macro families (`FAMILIES`, by name): one module per family, each exposing `FAMILIES`."""
+from __future__ import annotations
+
+from mt3.tasks.families import drawer, insert, pick_up, place, press
+from mt3.tasks.family import Family
+
+_MODULES = (pick_up, place, drawer, insert, press)
+
+FAMILIES: dict[str, Family] = {f.name: f for m in _MODULES for f in m.FAMILIES}

@@ -1,0 +1,155 @@
+"""Validation of every registered object category (any author): physics, affordances, variety.
+
+Parametrized over `mt3.sim.objects.CATEGORIES` at collection time, so categories added later
+are checked too. Each check builds instances 0..n_instances-1 (seed 0) side by side on a plane.
+"""
+from __future__ import annotations
+
+import dataclasses
+import re
+
+import mujoco
+import numpy as np
+import pytest
+
+from mt3.sim.objects import CATEGORIES, make_instance, make_instances
+from mt3.sim.objects.base import TAGS
+from mt3.sim.objects.rigid_library import TABLE
+
+NAMES = sorted(CATEGORIES)
+PROMISES = {"graspable": ("grasp_pose", "grasp_width"), "container": ("inner_radius", "floor_height"),
+            "surface": ("top_height", "top_radius"), "articulated": (), "mesh": ()}
+COMMON = ("footprint_radius", "height", "rgba")
+#: Core params that predate the common attributes (owned elsewhere; xfail until retrofitted).
+LEGACY = {"drawer", "button"}
+
+
+def _legacy(names):
+    mark = pytest.mark.xfail(strict=False, reason="core params without height/rgba yet")
+    return [pytest.param(n, marks=mark) if n in LEGACY else n for n in names]
+
+
+def _world(insts):
+    """Ground plane + the instances on a row along x, free ones dropped from 2 mm (no robot)."""
+    spec = mujoco.MjSpec()
+    spec.option.timestep = 0.002
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[5, 5, 0.1])
+    gap = 2 * max(i.footprint_radius for i in insts) + 0.1
+    free = CATEGORIES[insts[0].category].free
+    for k, inst in enumerate(insts):
+        body = spec.worldbody.add_body(name=f"o{k}", pos=[gap * k, 0, 0.002 if free else 0.0])
+        if free:
+            body.add_freejoint(name=f"o{k}/root")
+        inst.builder()(body, f"o{k}/")
+    model = spec.compile()
+    return model, mujoco.MjData(model)
+
+
+def _subtree_geoms(model, root: int) -> list[int]:
+    out = []
+    for g in range(model.ngeom):
+        b = model.geom_bodyid[g]
+        while b not in (0, root):
+            b = model.body_parentid[b]
+        if b == root:
+            out.append(g)
+    return out
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_instances_compile_and_come_to_rest(name):
+    cat = CATEGORIES[name]
+    insts = make_instances(name, cat.n_instances)
+    model, data = _world(insts)
+    for k in range(len(insts)):
+        geoms = _subtree_geoms(model, model.body(f"o{k}").id)
+        assert geoms, f"{insts[k].id} has no geoms"
+        names = [model.geom(g).name for g in geoms]
+        assert all(n.startswith(f"o{k}/") for n in names), f"{insts[k].id}: geom names {names} lack the prefix"
+        for j in cat.joints:
+            model.joint(f"o{k}/{j}")   # the joints the category lists exist
+        if "mesh" in cat.tags:
+            assert any(model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH for g in geoms), f"{insts[k].id}: no mesh"
+    mujoco.mj_step(model, data, 500)   # 1 s
+    assert np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
+    if not cat.free:
+        return
+    for k, inst in enumerate(insts):
+        j = data.joint(f"o{k}/root")
+        speed = np.linalg.norm(j.qvel[:3])
+        z_axis = data.body(f"o{k}").xmat.reshape(3, 3)[:, 2]
+        tilt = np.degrees(np.arccos(np.clip(z_axis[2], -1, 1)))
+        assert speed < 0.01, f"{inst.id} still moving at {speed:.3f} m/s"
+        assert tilt < 10, f"{inst.id} tilted {tilt:.1f} deg"
+        assert abs(j.qpos[2]) < 0.004, f"{inst.id} rests at z={j.qpos[2]:.4f} (origin should be on the table)"
+    assert data.ncon == 0 or data.contact.dist[:data.ncon].min() > -0.004, "deep penetration"
+
+
+@pytest.mark.parametrize("name", _legacy(NAMES))
+def test_tags_keep_their_promises(name):
+    cat = CATEGORIES[name]
+    assert set(cat.tags) <= TAGS
+    for inst in make_instances(name, cat.n_instances):
+        p = inst.params
+        for attr in COMMON + tuple(a for t in cat.tags for a in PROMISES[t]):
+            assert hasattr(p, attr), f"{inst.id}: {sorted(cat.tags)} promise `{attr}`"
+            assert np.all(np.isfinite(np.asarray(getattr(p, attr), dtype=float))), f"{inst.id}.{attr} not finite"
+        assert p.footprint_radius > 0 and p.height > 0 and len(p.rgba) == 4
+        if "graspable" in cat.tags:
+            T = np.asarray(p.grasp_pose)
+            assert T.shape == (4, 4) and np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-9)
+            assert np.allclose(T[:3, 2], (0, 0, -1)), f"{inst.id}: grasp is not top-down"
+            assert 0 < p.grasp_width <= 0.080, f"{inst.id}: grasp_width {p.grasp_width:.3f} beyond the gripper"
+            assert -1e-9 <= T[2, 3] <= p.height + 1e-9, f"{inst.id}: grasp z {T[2, 3]:.3f} outside 0..{p.height:.3f}"
+            centre = np.asarray(getattr(p, "footprint_center", (0.0, 0.0)), dtype=float)
+            assert np.linalg.norm(T[:2, 3] - centre) <= p.footprint_radius, f"{inst.id}: grasp point off the object"
+        if "container" in cat.tags:
+            assert p.inner_radius > 0 and 0 <= p.floor_height <= p.height + 1e-9
+        if "surface" in cat.tags:
+            assert p.top_radius > 0 and 0 < p.top_height <= p.height + 1e-9
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_instances_are_distinct_and_deterministic(name):
+    cat = CATEGORIES[name]
+    assert cat.n_instances >= 7
+    insts = make_instances(name, cat.n_instances)
+    assert len({repr(dataclasses.astuple(i.params)) for i in insts}) == len(insts)
+    sizes = [i.footprint_radius for i in insts]
+    assert max(sizes) - min(sizes) > 0.002, f"{name}: instance footprints differ by < 2 mm"
+    colours = {tuple(np.round(next(v for k, v in dataclasses.asdict(i.params).items() if "rgba" in k), 3)) for i in insts}
+    assert len(colours) == len(insts), f"{name}: instances share colours"
+    assert make_instance(name, 3).params == insts[3].params
+
+
+def test_names_are_spoken_nouns():
+    for name in CATEGORIES:
+        assert re.fullmatch(r"[a-z][a-z0-9_]*", name), name
+
+
+@pytest.mark.parametrize("name", sorted(TABLE))
+def test_rigid_library_is_realistic(name):
+    for inst in make_instances(name, CATEGORIES[name].n_instances):
+        p = inst.params
+        assert 0.003 <= p.mass <= 3.0, f"{inst.id}: {p.mass:.3f} kg"
+        assert 0.4 <= p.friction <= 1.3
+        assert p.height <= 0.4 and p.footprint_radius <= 0.3, f"{inst.id} is furniture-sized"
+
+
+def test_rigid_library_names_are_not_shadowed():
+    from mt3.sim.objects import rigid_library
+
+    shadowed = [n for n in TABLE if CATEGORIES[n] is not rigid_library.CATEGORIES[n]]
+    assert not shadowed, f"another library registers the same names: {shadowed}"
+
+
+def test_rigid_library_size():
+    rigid = [n for n in TABLE if "mesh" not in CATEGORIES[n].tags]
+    assert len(rigid) >= 45 and len(TABLE) - len(rigid) >= 4
+    assert all(CATEGORIES[n].n_instances >= 7 for n in TABLE)
+
+
+@pytest.mark.xfail(strict=False, reason="articulated/special categories land separately")
+def test_registry_has_sixty_categories_and_four_hundred_instances():
+    assert len(CATEGORIES) >= 60
+    assert sum(c.n_instances for c in CATEGORIES.values()) >= 400
