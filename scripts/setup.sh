@@ -39,7 +39,7 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   # the CPU wheel; other Pythons get PyPI's CUDA wheel of 2.13.0, several GB, which runs on CPUs).
   "$VENV"/bin/python -m pip install -q "torch==2.13.0"
   # MuJoCo 4 splits into mujoco + mujoco-core + mujoco-studio; pip cannot upgrade a 3.x in place.
-  mujoco_installed="$("$VENV"/bin/python -m pip show mujoco 2>/dev/null | sed -n 's/^Version: //p')"
+  mujoco_installed="$("$VENV"/bin/python -m pip show mujoco 2>/dev/null | sed -n 's/^Version: //p' || true)"
   case "$mujoco_installed" in
     3.*) "$VENV"/bin/python -m pip uninstall -q -y mujoco ;;
   esac
