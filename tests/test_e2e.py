@@ -23,3 +23,4 @@ def test_mt3_learns_two_skills_from_one_demo_each(tmp_path):
     assert any(e["command"] != SKILLS[e["skill"]].description for e in episodes)
     report = (run_dir / "report.md").read_text()
     assert "| mt3 |" in report and (run_dir / "success_by_macro.png").exists()
+    assert "## Seeds" in report and all(len(e["seeds"]["scene"]) == 3 for e in episodes)

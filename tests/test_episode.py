@@ -79,3 +79,38 @@ def test_a_peg_in_its_hole_counts_only_once_released():
     ep.robot.gripper("open")
     ep.robot.hold(15)
     assert ep.success()
+
+
+def test_distractors_hide_at_most_thirty_percent_of_the_target():
+    suite = TaskSuite(SuiteConfig(seed=0, skills=("pick up mug",), n_instances=1, distractors=(20, 20),
+                                  same_category=1.0))
+    task = suite[0]
+    fractions = []
+    for k in range(4):
+        ep = make_episode(task, suite.scene_rng(task, k))
+        try:
+            fractions.append(ep.world.hidden_fraction("mug"))
+            assert fractions[-1] == ep.info["hidden_fraction"] <= 0.3 + 1e-3
+        finally:
+            ep.world.close()
+
+
+def test_hidden_fraction_measures_what_a_distractor_hides():
+    from mt3.sim.objects.base import BOX, add_geom
+    from mt3.sim.scene import TABLE_HEIGHT, SceneObject
+    from mt3.sim.world import build_world
+
+    def block(half):
+        return lambda body, prefix: add_geom(body, f"{prefix}box", BOX, half, (0, 0, half[2]))
+
+    def hidden(x_wall):
+        world = build_world([SceneObject("target", block((0.03, 0.03, 0.03)), se3.make_4dof(0.62, 0, TABLE_HEIGHT, 0)),
+                             SceneObject("distractor_0", block((0.01, 0.15, 0.15)),
+                                         se3.make_4dof(x_wall, 0.0, TABLE_HEIGHT, 0))])
+        try:
+            return world.hidden_fraction("target")
+        finally:
+            world.close()
+
+    assert hidden(0.52) > 0.9          # a wall between the camera and the target
+    assert hidden(0.85) == 0.0         # the same wall behind it

@@ -110,6 +110,7 @@ def render_markdown(records: list[dict[str, Any]], config: dict[str, Any]) -> st
     for m in methods:
         t = summary[m]["timings"]
         lines.append(f"| {m} | {_ms(t['decision_s'])} | {_ms(t['planning_s'])} | {_ms(t['motion_s'])} | {_ms(t['episode_s'])} |")
+    lines += _seed_lines(records)
     if len(methods) > 1:
         ref = methods[0]
         lines += ["", f"## Comparison against {ref} (two-proportion z-test, overall)", "",
@@ -149,6 +150,28 @@ def plot_by_macro(records: list[dict[str, Any]], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def _seed_lines(records: list[dict[str, Any]]) -> list[str]:
+    """Every task's instance seeds and evaluation scene seeds (numpy SeedSequence entropy)."""
+    tasks: dict[str, dict[str, Any]] = {}
+    for r in records:
+        if "seeds" not in r:
+            continue
+        t = tasks.setdefault(r["task"], {"split": r["split"], "seeds": r["seeds"], "scenes": []})
+        if r["seeds"]["scene"] not in t["scenes"]:
+            t["scenes"].append(r["seeds"]["scene"])
+    if not tasks:
+        return []
+    out = ["", "## Seeds", "",
+           "Instance i of category c is drawn from `numpy.random.default_rng([seed, crc32(c), i])`, scene k of "
+           "task t from `default_rng([seed, crc32(t), k])` (demonstrations k = 0, 1, ...; evaluations 1000 + k).",
+           "", "| task | split | instance seed | held-object seed | evaluation scene seeds |", "|---|---|---|---|---|"]
+    for task, t in tasks.items():
+        sec = t["seeds"]["secondary"]
+        scenes = "; ".join(str(s) for s in t["scenes"])
+        out.append(f"| {task} | {t['split']} | {t['seeds']['instance']} | {sec if sec else '-'} | {scenes} |")
+    return out
 
 
 def write_report(run_dir: Path, records: list[dict[str, Any]], config: dict[str, Any]) -> dict[str, Path]:

@@ -140,6 +140,7 @@ def _truth_of_demo(store, demo_id: str | None) -> tuple[Truth | None, np.ndarray
 def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps: int,
                      depth_noise: bool = True) -> dict[str, Any]:
     """Run evaluation rollout k of `task` with `policy`; return the episode record."""
+    from mt3.sim.objects.base import instance_seed
     from mt3.tasks.episode import make_episode
 
     t0 = time.perf_counter()
@@ -161,6 +162,11 @@ def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps:
         "attribution": attribution.to_json(), "error": rollout.error, "n_steps": rollout.n_steps,
         "timings": timings, "plan": rollout.plan.to_json() if rollout.plan else None,
         "truth": {"T_world_obj": live.T_world_obj.tolist()},
+        "seeds": {"instance": instance_seed(task.instance.category, task.instance.index, task.instance.seed),
+                  "secondary": None if task.secondary is None else instance_seed(
+                      task.secondary.category, task.secondary.index, task.secondary.seed),
+                  "scene": suite.scene_seed(task, EVAL_STREAM + k)},
+        "hidden_fraction": episode.info.get("hidden_fraction"),
     }
 
 

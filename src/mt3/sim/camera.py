@@ -122,11 +122,18 @@ class CameraRenderer:
         depth[depth >= 0.999 * far] = 0.0
         return depth
 
-    def geom_ids(self, data: mujoco.MjData) -> np.ndarray:
-        """(H, W) int32 geom id per pixel, -1 for background or non-geom objects."""
+    def geom_ids(self, data: mujoco.MjData, hide_group: int | None = None) -> np.ndarray:
+        """(H, W) int32 geom id per pixel, -1 for background or non-geom objects; `hide_group`
+        leaves that geom group out of the render."""
         self._renderer.disable_depth_rendering()
         self._renderer.enable_segmentation_rendering()
-        self._update(data)
+        if hide_group is not None:
+            self._opt.geomgroup[hide_group] = 0
+        try:
+            self._update(data)
+        finally:
+            if hide_group is not None:
+                self._opt.geomgroup[hide_group] = 1
         seg = self._renderer.render()
         self._renderer.disable_segmentation_rendering()
         ids = seg[..., 0].astype(np.int32)

@@ -27,6 +27,9 @@ TABLE_Y = (-0.70, 0.70)
 TABLE_THICKNESS = 0.04
 FLOOR_Z = -0.85
 HEAD_CAMERA = "head_camera"
+#: Visual geoms of distractors ("distractor_<k>") are put in this geom group, so a render without
+#: it shows what they hide (`SimWorld.hidden_fraction`).
+DISTRACTOR_GROUP = 2
 TIMESTEP = 0.002
 RESERVED_NAMES = frozenset({"world", "table", "floor", "pedestal", "robot", "gripper", HEAD_CAMERA})
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
@@ -134,6 +137,10 @@ def _add_object(spec: mujoco.MjSpec, obj: SceneObject) -> None:
         raise SimError(f"building object {obj.name!r} failed: {exc!r}") from exc
     if obj.free and not _subtree_has_geom(body):
         raise SimError(f"free object {obj.name!r} has no geoms (needs mass); add geoms in build()")
+    if obj.name.startswith("distractor_"):
+        for geom in body.find_all(mujoco.mjtObj.mjOBJ_GEOM):
+            if geom.group < DISTRACTOR_GROUP:
+                geom.group = DISTRACTOR_GROUP
 
 
 def _subtree_has_geom(body: mujoco.MjsBody) -> bool:

@@ -14,8 +14,9 @@ from mt3.errors import SimError
 from mt3.robot.protocol import Observation
 from mt3.sim import assets
 from mt3.sim.camera import T_MJCAM_CVCAM, CameraConfig, CameraRenderer, DepthNoise
-from mt3.sim.scene import (HEAD_CAMERA, TABLE_HEIGHT, TASK_SPACE_HEIGHT, TASK_SPACE_XY_HI,
-                           TASK_SPACE_XY_LO, SceneConfig, SceneObject, build_spec, pose_to_pos_quat)
+from mt3.sim.scene import (DISTRACTOR_GROUP, HEAD_CAMERA, TABLE_HEIGHT, TASK_SPACE_HEIGHT,
+                           TASK_SPACE_XY_HI, TASK_SPACE_XY_LO, SceneConfig, SceneObject, build_spec,
+                           pose_to_pos_quat)
 
 GRIPPER_CTRL_MAX = 0.8  # finger joint angle (rad) when fully closed
 _STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -63,6 +64,9 @@ class SimWorld:
                            np.array([*TASK_SPACE_XY_HI, TABLE_HEIGHT + TASK_SPACE_HEIGHT]))
         self.home_qpos = assets.HOME_QPOS.copy()
         self.control_dt = 1.0 / 30.0
+        #: Callables `monitor(world)` run after every control period of `step` (for example a
+        #: task's record of how long a lighter's tip stayed at a wick).
+        self.monitors: list = []
         self._index_robot()
         self._index_objects()
         self._renderer = (CameraRenderer(model, HEAD_CAMERA, self.camera_config.width,
@@ -135,8 +139,12 @@ class SimWorld:
         self.set_state(self.get_state())
 
     def step(self, n: int = 1) -> None:
-        for _ in range(int(n)):
+        """n physics steps; every `monitors` callable sees the state after each control period."""
+        for k in range(1, int(n) + 1):
             mujoco.mj_step(self.model, self.data)
+            if self.monitors and k % self.substeps == 0:
+                for monitor in self.monitors:
+                    monitor(self)
 
     def forward(self) -> None:
         """Recompute derived quantities after editing data (qpos, ctrl, ...) directly."""
@@ -306,6 +314,16 @@ class SimWorld:
         return Observation(rgb=rgb, depth=depth, K=self.K, T_world_cam=self.T_world_cam,
                            T_world_ee=self.T_world_ee, gripper=self.gripper_state, masks=masks,
                            timestamp=float(self.data.time))
+
+    def hidden_fraction(self, label: str) -> float:
+        """Share of object `label`'s head-camera pixels that distractors hide (0 when it is not in
+        view at all)."""
+        if self._renderer is None:
+            raise SimError("this world was built with render=False; rebuild with render=True")
+        k = self.labels.index(label) + 1
+        seen = int((self.geom_label[self._renderer.geom_ids(self.data) + 1] == k).sum())
+        alone = int((self.geom_label[self._renderer.geom_ids(self.data, DISTRACTOR_GROUP) + 1] == k).sum())
+        return 0.0 if alone == 0 else 1.0 - seen / alone
 
     def close(self) -> None:
         if self._renderer is not None:

@@ -1,6 +1,7 @@
-"""One episode of a task: the world built from a sampled scene, the robot at home, the held object
-in the gripper at a grasp perturbed per episode (the paper's "inconsistent grasp"), and the
-command drawn from the micro skill's phrasings.
+"""One episode of a task: the world built from a sampled scene (distractors hiding at most 30% of
+the target's pixels), the robot at home, the held object in the gripper at a grasp perturbed per
+episode (the paper's "inconsistent grasp"), and the command drawn from the micro skill's
+phrasings.
 
 Every random choice comes from the generator handed to `make_episode`, so a (suite seed, task,
 episode) triple always gives the same episode.
@@ -25,6 +26,9 @@ GRASP_TURN = np.deg2rad(10.0)
 #: Control periods (1 s at 30 Hz) the robot holds still before the success check, so a check of
 #: "at rest" means still after a second, and a falling object has fallen.
 SETTLE_STEPS = 30
+#: Distractors may hide at most this share of the target's pixels; a scene hiding more is redrawn.
+MAX_HIDDEN = 0.3
+SCENE_TRIES = 8
 
 
 @dataclass
@@ -65,8 +69,16 @@ def make_episode(task: Task, rng: np.random.Generator, render: bool = True, dept
 
     phrasing: index of the command among the skill's phrasings; None draws one from `rng`
     (demonstrations pass 0, the first phrasing)."""
-    objects = task.make_scene(rng)
-    world = build_world(objects, seed=int(rng.integers(2**31)), depth_noise=depth_noise, render=render)
+    for _ in range(SCENE_TRIES):
+        objects = task.make_scene(rng)
+        world = build_world(objects, seed=int(rng.integers(2**31)), depth_noise=depth_noise, render=render)
+        hidden = world.hidden_fraction(task.target) if render else 0.0
+        if hidden <= MAX_HIDDEN:
+            break
+        world.close()
+    else:
+        raise SimError(f"task {task.id}: distractors hid > {MAX_HIDDEN:.0%} of the target in "
+                       f"{SCENE_TRIES} scenes; lower SuiteConfig.distractors")
     robot = SimRobot(world, seed=int(rng.integers(2**31)))
     phrasings = task.skill.descriptions
     k = int(rng.integers(len(phrasings))) if phrasing is None else int(phrasing)
@@ -81,7 +93,12 @@ def make_episode(task: Task, rng: np.random.Generator, render: bool = True, dept
             T_obj_tcp = perturbed_grasp(T_obj_tcp, grasp_rng)
         T_tcp_held = grasp_secondary(world, robot, task, T_obj_tcp)
     robot.hold(10)
-    return Episode(world, robot, task, phrasings[k], T_tcp_held, {"n_objects": len(objects)})
+    if task.skill.family.monitor is not None:   # watches the episode from here on
+        monitor = task.skill.family.monitor(task.context(world))
+        monitor.task_id = task.id
+        world.monitors.append(monitor)
+    return Episode(world, robot, task, phrasings[k], T_tcp_held,
+                   {"n_objects": len(objects), "hidden_fraction": round(hidden, 3)})
 
 
 def teleport_arm(world: Any, robot: Any, T_world_ee: np.ndarray, carry: str | None = None) -> None:

@@ -41,8 +41,8 @@ class Keyframe:
 
 @dataclass(frozen=True)
 class SkillContext:
-    """What a success predicate needs: scene labels, instance params, the micro skill's params and
-    the table height (world z)."""
+    """What a success predicate needs: scene labels, instance params, the micro skill's params,
+    the table height (world z) and the episode's monitor (see `Family.monitor`), if any."""
 
     target: str
     params: Any
@@ -50,6 +50,7 @@ class SkillContext:
     secondary_params: Any = None
     rest_z: float = 0.0
     skill_params: Mapping[str, Any] = field(default_factory=dict)
+    monitor: Any = None
 
 
 Demonstrator = Callable[[Any, Any, Mapping[str, Any]], list[Keyframe]]
@@ -68,6 +69,9 @@ class Family:
     secondary_grasp(secondary_params) -> (4, 4) T_obj_tcp of the grasp the held object starts in.
     fit(target_params, secondary_params, skill_params) -> target_params: a target made to fit the
         held object (a hole sized to its peg); identity by default.
+    monitor(ctx) -> callable(world): for predicates on what happened over time (a tip held at a
+        wick for 1 s, a card swiped end to end): made at the episode's start, called by the world
+        after every control period, read by `success` as `ctx.monitor`.
     targets: category tags a target must carry; secondary_tags likewise for the held object.
     """
 
@@ -80,6 +84,7 @@ class Family:
         default=lambda p, q: {})
     secondary_grasp: Callable[[Any], np.ndarray] | None = None
     fit: Callable[[Any, Any, Mapping[str, Any]], Any] = field(default=lambda p, s, q: p)
+    monitor: Callable[["SkillContext"], Callable[[Any], None]] | None = None
     targets: frozenset = frozenset()
     secondary_tags: frozenset = frozenset()
 

@@ -241,10 +241,12 @@ class Task:
 
     # ------------------------------------------------------------------ checks
     def context(self, world: Any) -> SkillContext:
+        monitors = [m for m in getattr(world, "monitors", ()) if getattr(m, "task_id", None) == self.id]
         return SkillContext(target=self.target, params=self.instance.params,
                             secondary=self.secondary.category if self.secondary else None,
                             secondary_params=self.secondary.params if self.secondary else None,
-                            rest_z=float(world.table_height), skill_params=self.skill.params)
+                            rest_z=float(world.table_height), skill_params=self.skill.params,
+                            monitor=monitors[0] if monitors else None)
 
     def success(self, world: Any) -> bool:
         """The micro skill's success predicate on the current simulator state."""
@@ -312,9 +314,13 @@ class TaskSuite:
                 "category": tally(lambda t: t.instance.category), "split": split,
                 "instances": len(instances)}
 
+    def scene_seed(self, task: Task, episode: int) -> list[int]:
+        """The seed sequence of scene `episode` of a task: [suite seed, crc32(task id), episode]."""
+        return [int(self.config.seed), zlib.crc32(task.id.encode()), int(episode)]
+
     def scene_rng(self, task: Task, episode: int) -> np.random.Generator:
         """The generator for scene `episode` of a task: depends on (suite seed, task id, episode)
         only, so a task gets the same scenes in any suite (skill filter, split) with that seed."""
-        return np.random.default_rng([self.config.seed, zlib.crc32(task.id.encode()), int(episode)])
+        return np.random.default_rng(self.scene_seed(task, episode))
 
 

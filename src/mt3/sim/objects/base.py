@@ -27,9 +27,14 @@ SLIDE = mujoco.mjtJoint.mjJNT_SLIDE
 HINGE = mujoco.mjtJoint.mjJNT_HINGE
 
 
+def instance_seed(category: str, index: int, seed: int = 0) -> list[int]:
+    """The seed sequence of one instance: [seed, crc32(category), index]."""
+    return [int(seed), zlib.crc32(category.encode()), int(index)]
+
+
 def instance_rng(category: str, index: int, seed: int = 0) -> np.random.Generator:
     """Deterministic generator for one instance: depends only on (seed, category, index)."""
-    return np.random.default_rng([int(seed), zlib.crc32(category.encode()), int(index)])
+    return np.random.default_rng(instance_seed(category, index, seed))
 
 
 def split_of(index: int) -> str:
