@@ -1,5 +1,7 @@
 """Simulator timings: scene build, reset (set_state), physics step, capture (rgb/depth/seg),
-servo, plan_to, and rollouts per minute of a scripted top-down reach-and-grasp of a box.
+servo, plan_to, rollouts per minute of a scripted top-down reach-and-grasp of a box, and the
+benchmark's own costs: a task episode with 20 distractors built and reset (`make_episode`), and
+one scripted demonstration recorded (`record_demo`), medians over seeded scenes.
 
 Run: MUJOCO_GL=egl .venv/bin/python benchmarks/sim.py [--rollouts 10] < /dev/null
 """
@@ -75,9 +77,42 @@ def timeit(fn, n: int) -> tuple[float, float]:
     return ((time.perf_counter() - t) / n * 1000.0, (time.process_time() - c) / n * 1000.0)
 
 
+def median_ms(fn, n: int) -> tuple[float, float]:
+    """(median wall ms, median process CPU ms) of n calls fn(i)."""
+    wall, cpu = [], []
+    for i in range(n):
+        t, c = time.perf_counter(), time.process_time()
+        fn(i)
+        wall.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+    return float(np.median(wall)) * 1000, float(np.median(cpu)) * 1000
+
+
+def task_rows(n: int) -> list[tuple[str, tuple[float, float], str]]:
+    """Episode build + reset with 20 distractors, and a scripted demo, over the quick suite's tasks."""
+    from mt3.tasks.demonstrator import record_demo
+    from mt3.tasks.episode import make_episode
+    from mt3.tasks.suite import TaskSuite, suite_config
+
+    crowded = TaskSuite(suite_config("quick", distractors=(20, 20)))
+    quick = TaskSuite(suite_config("quick"))
+
+    def episode(i: int) -> None:
+        task = crowded[i % len(crowded)]
+        make_episode(task, crowded.scene_rng(task, 5000 + i)).world.close()
+
+    def demo(i: int) -> None:
+        task = quick[i % len(quick)]
+        record_demo(task, quick.scene_rng(task, 6000 + i))
+
+    return [(f"task episode, 20 distractors: build + reset (median of {n})", median_ms(episode, n), "ms"),
+            (f"scripted demo recorded (median of {n} quick-suite tasks)", median_ms(demo, n), "ms")]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--rollouts", type=int, default=10)
+    parser.add_argument("--episodes", type=int, default=20, help="task episodes and demos timed")
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     rows: list[tuple[str, float | tuple[float, float], str]] = []
@@ -128,6 +163,7 @@ def main() -> None:
     rows.append((f"grasp-and-lift success ({args.rollouts} seeded scenes)",
                  100.0 * n_ok / max(1, args.rollouts), "%"))
     rows.append(("grasp rollouts per minute (incl. scene build)", args.rollouts / minutes, "/min"))
+    rows += task_rows(args.episodes)
     width = max(len(r[0]) for r in rows)
     print(f"{'what':<{width}} |       wall |   CPU (process)")
     print(f"{'-' * width}-|------------|----------------")

@@ -15,6 +15,7 @@ import pytest
 from mt3.sim.objects import CATEGORIES, make_instance, make_instances
 from mt3.sim.objects.base import TAGS
 from mt3.sim.objects.rigid_library import TABLE
+from mt3.sim.objects.shapes import PAD_HALF
 
 NAMES = sorted(CATEGORIES)
 PROMISES = {"graspable": ("grasp_pose", "grasp_width"), "container": ("inner_radius", "floor_height"),
@@ -45,15 +46,9 @@ def _world(insts):
     return model, mujoco.MjData(model)
 
 
-def _subtree_geoms(model, root: int) -> list[int]:
-    out = []
-    for g in range(model.ngeom):
-        b = model.geom_bodyid[g]
-        while b not in (0, root):
-            b = model.body_parentid[b]
-        if b == root:
-            out.append(g)
-    return out
+def _subtree_geoms(model, root: int) -> np.ndarray:
+    """Geom ids of the object whose body (a child of the world) is `root`."""
+    return np.flatnonzero(model.body_rootid[model.geom_bodyid] == root)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -63,7 +58,7 @@ def test_instances_compile_and_come_to_rest(name):
     model, data = _world(insts)
     for k in range(len(insts)):
         geoms = _subtree_geoms(model, model.body(f"o{k}").id)
-        assert geoms, f"{insts[k].id} has no geoms"
+        assert len(geoms), f"{insts[k].id} has no geoms"
         names = [model.geom(g).name for g in geoms]
         assert all(n.startswith(f"o{k}/") for n in names), f"{insts[k].id}: geom names {names} lack the prefix"
         for j in cat.joints:
@@ -85,6 +80,78 @@ def test_instances_compile_and_come_to_rest(name):
     assert data.ncon == 0 or data.contact.dist[:data.ncon].min() > -0.004, "deep penetration"
 
 
+def _pinch_world(inst):
+    """The instance on a plane and a two-pad proxy of the 2F-85 (pads 22 x 20 mm, 85 mm stroke, the
+    scene's finger contact settings) hovering 12 cm above its `grasp_pose`, on x/y/z slides."""
+    spec = mujoco.MjSpec()
+    spec.option.timestep = 0.002
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = 10.0
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1])
+    body = spec.worldbody.add_body(name="obj")
+    body.add_freejoint()
+    inst.builder()(body, "obj/")
+    T = np.asarray(inst.params.grasp_pose)
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, T[:3, :3].flatten())
+    hand = spec.worldbody.add_body(name="base", pos=T[:3, 3])
+    for axis, name in (([1, 0, 0], "x"), ([0, 1, 0], "y"), ([0, 0, 1], "z")):
+        hand = hand.add_body(name=f"slide_{name}", gravcomp=1)
+        hand.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.005, 0, 0], mass=0.5, contype=0, conaffinity=0)
+        hand.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis, damping=[300, 0, 0])
+        spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                          forcerange=[-150, 150], forcelimited=True).set_to_position(kp=20000)
+    hand = hand.add_body(name="hand", quat=quat, gravcomp=1)
+    half_open = 0.0425
+    for side, name in ((1, "left"), (-1, "right")):
+        finger = hand.add_body(name=name, gravcomp=1)
+        finger.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, -side, 0], range=[0, half_open],
+                         damping=[400, 0, 0])   # closes at ~0.1 m/s
+        finger.add_geom(name=f"{name}_pad", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.011, 0.004, PAD_HALF],
+                        pos=[0, side * (half_open + 0.004), 0], mass=0.05, friction=[2.0, 0.05, 0.001], condim=4,
+                        solref=[0.01, 1.0], solimp=[0.95, 0.99, 0.001, 0.5, 2])
+        finger.add_geom(name=f"{name}_link", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.011, 0.006, 0.02],
+                        pos=[0, side * (half_open + 0.016), -0.03], mass=0.05)   # recessed, above the pad
+        spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                          forcerange=[-40, 40], forcelimited=True).set_to_position(kp=3000)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    data.qpos[model.joint("z").qposadr[0]] = data.ctrl[2] = 0.12
+    return model, data, T
+
+
+@pytest.mark.parametrize("name", [n for n in NAMES if "graspable" in CATEGORIES[n].tags and CATEGORIES[n].free])
+def test_graspables_survive_a_top_down_pinch_and_lift(name):
+    """Descend onto `grasp_pose` without touching the object, close, lift 12 cm: the grasp point rises with it."""
+    for index in (0, 4):   # a seen and an unseen instance
+        inst = make_instance(name, index)
+        model, data, T = _pinch_world(inst)
+        obj = model.body("obj").id
+        fingers = {model.geom(f"{s}_{g}").id for s in ("left", "right") for g in ("pad", "link")}
+
+        def touching():
+            return any({c.geom1, c.geom2} & fingers and obj in (model.body_rootid[model.geom_bodyid[c.geom1]],
+                                                                 model.body_rootid[model.geom_bodyid[c.geom2]])
+                       for c in data.contact[:data.ncon])
+
+        def grasp_z():
+            return (data.body("obj").xpos + data.body("obj").xmat.reshape(3, 3) @ T[:3, 3])[2]
+
+        mujoco.mj_step(model, data, 100)
+        for k in range(500):   # descend
+            data.ctrl[2] = 0.12 * max(0.0, 1 - k / 400)
+            mujoco.mj_step(model, data)
+            assert not touching(), f"{inst.id}: the fingers hit the object on the way down"
+        data.ctrl[3:] = 0.0425   # close
+        mujoco.mj_step(model, data, 400)
+        z0 = grasp_z()
+        for k in range(500):   # lift
+            data.ctrl[2] = 0.12 * min(1.0, k / 400)
+            mujoco.mj_step(model, data)
+        assert touching() and grasp_z() - z0 > 0.08, f"{inst.id}: not held ({grasp_z() - z0:.3f} m lifted)"
+
+
 @pytest.mark.parametrize("name", _legacy(NAMES))
 def test_tags_keep_their_promises(name):
     cat = CATEGORIES[name]
@@ -100,7 +167,12 @@ def test_tags_keep_their_promises(name):
             assert T.shape == (4, 4) and np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-9)
             assert np.allclose(T[:3, 2], (0, 0, -1)), f"{inst.id}: grasp is not top-down"
             assert 0 < p.grasp_width <= 0.080, f"{inst.id}: grasp_width {p.grasp_width:.3f} beyond the gripper"
-            assert -1e-9 <= T[2, 3] <= p.height + 1e-9, f"{inst.id}: grasp z {T[2, 3]:.3f} outside 0..{p.height:.3f}"
+            z = T[2, 3]
+            # Inside the object's height range; for objects lower than the pads, the pads overlap
+            # it by >= 2 mm while the fingertips stay clear of the table.
+            assert PAD_HALF <= z + 1e-9 and z - PAD_HALF <= p.height - 0.002, f"{inst.id}: grasp z {z:.3f}"
+            if p.height >= 2 * PAD_HALF + 0.002:
+                assert z <= p.height, f"{inst.id}: grasp z {z:.3f} above the top {p.height:.3f}"
             centre = np.asarray(getattr(p, "footprint_center", (0.0, 0.0)), dtype=float)
             assert np.linalg.norm(T[:2, 3] - centre) <= p.footprint_radius, f"{inst.id}: grasp point off the object"
         if "container" in cat.tags:
@@ -117,7 +189,8 @@ def test_instances_are_distinct_and_deterministic(name):
     assert len({repr(dataclasses.astuple(i.params)) for i in insts}) == len(insts)
     sizes = [i.footprint_radius for i in insts]
     assert max(sizes) - min(sizes) > 0.002, f"{name}: instance footprints differ by < 2 mm"
-    colours = {tuple(np.round(next(v for k, v in dataclasses.asdict(i.params).items() if "rgba" in k), 3)) for i in insts}
+    colours = {tuple(np.round(next(v for k, v in dataclasses.asdict(i.params).items() if "rgba" in k), 3))
+               for i in insts}
     assert len(colours) == len(insts), f"{name}: instances share colours"
     assert make_instance(name, 3).params == insts[3].params
 

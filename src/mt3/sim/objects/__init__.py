@@ -8,12 +8,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from mt3.sim.objects import articulated_library, bowl, button, distractors, drawer, mug, peg, rigid_library
+from mt3.sim.objects import (articulated_library, bowl, button, distractors, drawer, mug, peg, rigid_library,
+                             special_library)
 from mt3.sim.objects.base import Category, ObjectInstance, instance_rng, lookup, split_of
 
 CORE: dict[str, Category] = {
     "mug": Category("mug", mug.sample, mug.build, free=True, tags=frozenset({"graspable", "container"})),
-    "bowl": Category("bowl", bowl.sample, bowl.build, free=True, tags=frozenset({"container"})),
+    "bowl": Category("bowl", bowl.sample, bowl.build, free=True, tags=frozenset({"graspable", "container"})),
     "drawer": Category("drawer", drawer.sample, drawer.build, free=False, faces_robot=True,
                        tags=frozenset({"articulated"}), joints=("slide",)),
     "peg": Category("peg", peg.sample_peg, peg.build_peg, free=True, tags=frozenset({"graspable"})),
@@ -22,7 +23,8 @@ CORE: dict[str, Category] = {
                        tags=frozenset({"articulated"}), joints=("press", "latch")),
 }
 #: Every category: the core six, the rigid library and the articulated library.
-CATEGORIES: dict[str, Category] = {**CORE, **rigid_library.CATEGORIES, **articulated_library.CATEGORIES}
+CATEGORIES: dict[str, Category] = {**CORE, **rigid_library.CATEGORIES, **articulated_library.CATEGORIES,
+                                   **special_library.CATEGORIES}
 
 
 def builder_for(category: str):

@@ -20,7 +20,7 @@ from typing import Any, Iterable
 import mujoco
 import numpy as np
 
-from mt3.sim.objects.base import BOX, HINGE, add_geom
+from mt3.sim.objects.base import HINGE, add_geom
 
 #: Colour of handles, tabs and other grasp features (dark grey).
 HANDLE_RGBA = (0.15, 0.15, 0.15, 1.0)
@@ -65,6 +65,9 @@ class JointSpec:
     stiffness: tuple = (0.0, 0.0, 0.0)
     springref: float = 0.0
     solref_limit: tuple | None = (0.005, 1.0)   # end stops stiffer than MuJoCo's default (0.02, 1)
+    #: Dry friction closer to Coulomb than MuJoCo's default (which lets a loaded joint creep).
+    solref_friction: tuple | None = (0.005, 1.0)
+    solimp_friction: tuple | None = (0.99, 0.999, 0.001, 0.5, 2.0)
 
 
 def unit(v) -> np.ndarray:
@@ -245,7 +248,11 @@ def build_jointed(body: mujoco.MjsBody, prefix: str, p: Any) -> None:
     j.springref = float(js.springref) * k
     if js.solref_limit is not None:
         j.solref_limit = np.asarray(js.solref_limit, dtype=float)
+    if js.solref_friction is not None:
+        j.solref_friction = np.asarray(js.solref_friction, dtype=float)
+    if js.solimp_friction is not None:
+        j.solimp_friction = np.asarray(js.solimp_friction, dtype=float)
 
 
-__all__ = ["BOX", "GeomSpec", "JointSpec", "SweptFootprint", "build_jointed", "footprint_circle", "move_point", "move_pose",
+__all__ = ["GeomSpec", "JointSpec", "SweptFootprint", "build_jointed", "footprint_circle", "move_point", "move_pose",
            "move_vector", "rotmat", "swept_points", "topdown_pose", "unit"]

@@ -5,6 +5,13 @@ the joint is named f"{label}/{suffix}". Params classes (their docstrings list th
 geometry, object frame): `hinged.HingedParams` (cabinet_door, microwave, box_lid),
 `rotary.JarParams`, `rotary.KnobParams`, `rotary.FaucetParams`, `rotary.ToggleParams`,
 `zipper.ZipperParams`.
+
+Common interface of every params class (object frame, metres / radians): `joint` (a
+`articulated_common.JointSpec`: pivot, axis, range, ref = the starting value), `grasp_pose_at(q)`
+((4, 4) T_obj_tcp pinching the part's grasp feature with the joint at q; top-down at the starting
+value; EE z = approach, fingers closing along EE y, TCP at the pad centre), `grasp_width` (span the
+fingers close across, m), `footprint_center` / `footprint_radius` (including the swept part),
+`height` (top z at the start), `open_height` (top z over the range), `rgba`.
 """
 from __future__ import annotations
 

@@ -54,7 +54,8 @@ class HingedParams(SweptFootprint):
     panel outward normal; handle_radius: hinge axis to bar centre distance; handle_pos_at(q),
     handle_axis_at(q), handle_normal_at(q); handle_grasp_pose(q) (4, 4) T_obj_tcp of the pinch;
     cavity_lo / cavity_hi (3,) the box's inner free space corners; floor_height (z of the inner floor);
-    inner_radius (a free disc on that floor); height (top z, closed); open_height (top z over the
+    inner_radius (a free disc on that floor); grasp_pose_at(q) / grasp_width (the library's common
+    grasp interface, here the handle); height (top z, closed); open_height (top z over the
     swing); footprint_center / footprint_radius (table circle including the swept panel).
     """
 
@@ -176,6 +177,15 @@ class HingedParams(SweptFootprint):
         T0 = topdown_pose(self.handle_pos + np.array([0.0, 0.0, 0.004]), 0.0)
         return move_pose(T0, self.joint, q)
 
+    def grasp_pose_at(self, q: float = 0.0) -> np.ndarray:
+        """The library's common grasp interface: `handle_grasp_pose(q)`."""
+        return self.handle_grasp_pose(q)
+
+    @property
+    def grasp_width(self) -> float:
+        """Span (m) the fingers close across: the bar's cross-section."""
+        return 2 * BAR
+
     # ------------------------------------------------------------ geometry
     @property
     def cavity_lo(self) -> np.ndarray:
@@ -234,8 +244,8 @@ class HingedParams(SweptFootprint):
         out.append(GeomSpec("display", BOX, (0.001, self.strip * 0.35, 0.012), (x1 + 0.001, yc, h * 0.8),
                             (0.1, 0.5, 0.3, 1.0), visual=True))
         for k in range(3):
-            out.append(GeomSpec(f"key{k}", BOX, (0.002, self.strip * 0.3, 0.008), (x1 + 0.002, yc, h * (0.6 - 0.12 * k)),
-                                dark, visual=True))
+            out.append(GeomSpec(f"key{k}", BOX, (0.002, self.strip * 0.3, 0.008),
+                                (x1 + 0.002, yc, h * (0.6 - 0.12 * k)), dark, visual=True))
         return tuple(out)
 
     def part_geoms(self) -> tuple[GeomSpec, ...]:

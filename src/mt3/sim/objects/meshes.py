@@ -25,8 +25,9 @@ def source_path(source: str) -> Path:
 
 
 def mjcf_collision_spec(path: Path, scale: float = 1.0, rgba=(0.7, 0.6, 0.5, 1.0), mass: float | None = None,
-                        friction: float | None = None) -> tuple[mujoco.MjSpec, mujoco.MjsBody]:
-    """A spec holding the collision geoms (group 0) of a robosuite object MJCF in one body, scaled."""
+                        friction: tuple | None = None) -> tuple[mujoco.MjSpec, mujoco.MjsBody]:
+    """A spec holding the collision geoms (group 0) of a robosuite object MJCF in one body "mesh",
+    scaled; optionally recoloured, with a total mass and (sliding, torsional, rolling) friction."""
     root = ET.parse(path).getroot()
     spec = mujoco.MjSpec()
     for mesh in root.iter("mesh"):
@@ -57,7 +58,7 @@ def mjcf_collision_spec(path: Path, scale: float = 1.0, rgba=(0.7, 0.6, 0.5, 1.0
         if mass is not None:
             geom.mass = mass / len(geoms)
         if friction is not None:
-            geom.friction = [friction, 0.01, 0.002]
+            geom.friction = list(friction)
             geom.condim = 6
     return spec, body
 
@@ -90,7 +91,7 @@ class Mesh(Shape):
     source: str
     scale: float
 
-    rolling = 0.002
+    rolling = 0.002   # the convex hulls of round meshes (lemon) would roll away
 
     @property
     def _size(self) -> np.ndarray:
@@ -130,12 +131,12 @@ class Mesh(Shape):
     def top_radius(self) -> float:
         return float(min(self._size[:2])) / 2
 
-
-def build(body: mujoco.MjsBody, prefix: str, p: Mesh) -> None:
-    """Attach the scaled, recoloured collision meshes of `p.source` to `body` (names start with prefix)."""
-    lo, hi, *_ = extents(p.source)
-    s = p.scale
-    spec, child = mjcf_collision_spec(source_path(p.source), s, p.rgba, p.mass, p.friction)
-    frame = body.add_frame()
-    frame.pos = [-(lo[0] + hi[0]) / 2 * s, -(lo[1] + hi[1]) / 2 * s, -lo[2] * s]
-    frame.attach_body(child, prefix, "")
+    def build(self, body: mujoco.MjsBody, prefix: str) -> None:
+        """Attach the scaled, recoloured collision meshes as a child body (names start with prefix)."""
+        lo, hi, *_ = extents(self.source)
+        s = self.scale
+        _, child = mjcf_collision_spec(source_path(self.source), s, self.rgba, self.mass,
+                                       (self.friction, 0.01, self.rolling))
+        frame = body.add_frame()
+        frame.pos = [-(lo[0] + hi[0]) / 2 * s, -(lo[1] + hi[1]) / 2 * s, -lo[2] * s]
+        frame.attach_body(child, prefix, "")

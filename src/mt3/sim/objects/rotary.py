@@ -44,7 +44,8 @@ class JarParams(SweptFootprint):
 
     Derived: cap_center (3,) centre of the cap's top face; cap_top (z); cap_axis (3,);
     cap_grasp_pose(phi) (4, 4) T_obj_tcp top-down pinch across the cap, fingers closing along angle
-    phi (rotate phi to twist); mark_dir_at(q) (3,) direction of the white mark on the cap top.
+    phi (rotate phi to twist); grasp_pose_at(q) = cap_grasp_pose(q), grasp_width; mark_dir_at(q) (3,)
+    direction of the white mark on the cap top.
     """
 
     body_radius: float
@@ -106,12 +107,20 @@ class JarParams(SweptFootprint):
     def mark_dir_at(self, q: float) -> np.ndarray:
         return move_vector((1.0, 0.0, 0.0), self.joint, q)
 
+    def grasp_pose_at(self, q: float = 0.0) -> np.ndarray:
+        """Common grasp interface: the cap pinch turned with the cap (fingers along angle q)."""
+        return self.cap_grasp_pose(q)
+
+    @property
+    def grasp_width(self) -> float:
+        return 2 * self.cap_radius
+
 
 def sample_jar(rng: np.random.Generator) -> JarParams:
     cap_r = float(rng.uniform(0.015, 0.02))
     return JarParams(
         body_radius=float(rng.uniform(0.03, 0.04)), body_height=float(rng.uniform(0.07, 0.11)),
-        neck_radius=cap_r - 0.002, neck_height=float(rng.uniform(0.014, 0.02)), cap_radius=cap_r,
+        neck_radius=cap_r - 0.002, neck_height=float(rng.uniform(0.018, 0.024)), cap_radius=cap_r,
         cap_height=float(rng.uniform(0.016, 0.022)), turn=float(2 * np.pi * rng.uniform(0.75, 1.0)),
         cap_mass=float(rng.uniform(0.015, 0.03)), frictionloss=float(rng.uniform(0.04, 0.08)),
         damping=float(rng.uniform(0.005, 0.01)), rgba=sample_rgba(rng), cap_rgba=sample_rgba(rng),
@@ -132,7 +141,8 @@ class KnobParams(SweptFootprint):
 
     Derived: knob_center (3,) centre of the knob cylinder's top face; knob_top (z of the fin top);
     knob_axis (3,); pointer_at(q) (3,) unit pointer direction; knob_grasp_pose(q) (4, 4) T_obj_tcp
-    top-down pinch of the knob cylinder, fingers closing across the fin (along angle q + pi/2).
+    top-down pinch of the knob cylinder, fingers closing across the fin (along angle q + pi/2);
+    grasp_pose_at(q) = knob_grasp_pose(q), grasp_width.
     """
 
     panel_half_x: float
@@ -204,6 +214,14 @@ class KnobParams(SweptFootprint):
         """Pad centre 6 mm below the knob cylinder's top, fingers closing along angle q + pi/2."""
         return topdown_pose(self.knob_center - np.array([0.0, 0.0, 0.006]), q + np.pi / 2)
 
+    def grasp_pose_at(self, q: float = 0.0) -> np.ndarray:
+        """Common grasp interface: `knob_grasp_pose(q)`."""
+        return self.knob_grasp_pose(q)
+
+    @property
+    def grasp_width(self) -> float:
+        return 2 * self.knob_radius
+
 
 def sample_knob(rng: np.random.Generator) -> KnobParams:
     hx = float(rng.uniform(0.05, 0.07))
@@ -232,7 +250,7 @@ class FaucetParams(SweptFootprint):
     Derived: pivot_pos (3,) on the lever axis; lever_axis (3,) = -y (positive lifts); tip_pos (3,)
     centre of the lever tip grip, lever down; tip_pos_at(q); lever_dir_at(q) (3,) pivot-to-tip unit;
     tip_grasp_pose(q) (4, 4) T_obj_tcp pinching the tip grip across y (top-down at q = 0, carried
-    around the pivot for q > 0); spout_tip (3,) nozzle outlet.
+    around the pivot for q > 0), also grasp_pose_at(q), grasp_width; spout_tip (3,) nozzle outlet.
     """
 
     base_radius: float
@@ -270,7 +288,7 @@ class FaucetParams(SweptFootprint):
     @property
     def joint(self) -> JointSpec:
         return JointSpec("lever", HINGE, tuple(self.pivot_pos), tuple(self.lever_axis), (0.0, self.lift),
-                         damping=self.damping, frictionloss=self.frictionloss, armature=0.002)
+                         damping=self.damping, frictionloss=self.frictionloss, armature=0.005)
 
     @property
     def tip_pos(self) -> np.ndarray:
@@ -284,6 +302,14 @@ class FaucetParams(SweptFootprint):
 
     def tip_grasp_pose(self, q: float = 0.0) -> np.ndarray:
         return move_pose(topdown_pose(self.tip_pos + np.array([0.0, 0.0, 0.003]), np.pi / 2), self.joint, q)
+
+    def grasp_pose_at(self, q: float = 0.0) -> np.ndarray:
+        """Common grasp interface: `tip_grasp_pose(q)`."""
+        return self.tip_grasp_pose(q)
+
+    @property
+    def grasp_width(self) -> float:
+        return self.lever_width + 0.004
 
     @property
     def spout_tip(self) -> np.ndarray:
@@ -319,7 +345,7 @@ def sample_faucet(rng: np.random.Generator) -> FaucetParams:
         column_height=float(rng.uniform(0.12, 0.18)), spout_length=float(rng.uniform(0.10, 0.14)),
         spout_drop=float(rng.uniform(0.05, 0.07)), lever_length=L, lever_width=float(rng.uniform(0.012, 0.016)),
         lift=float(rng.uniform(0.45, 0.65)), lever_mass=m,
-        frictionloss=float(1.6 * G * moment + rng.uniform(0.01, 0.02)), damping=float(rng.uniform(0.01, 0.02)),
+        frictionloss=float(2.5 * G * moment + rng.uniform(0.01, 0.02)), damping=float(rng.uniform(0.01, 0.02)),
         rgba=sample_rgba(rng, lo=0.7), lever_rgba=sample_rgba(rng),
     )
 
@@ -338,6 +364,7 @@ class ToggleParams(SweptFootprint):
     to flip is about 0.5 spring * throw. rgba: block colour; plate_rgba; lever_rgba.
 
     Derived: pivot_pos (3,); rocker_axis (3,) = -y; tip_pos_at(q) (3,) tip-ball centre; lever_dir_at(q);
+    tip_grasp_pose(q) (4, 4) T_obj_tcp pinching the tip ball (also grasp_pose_at, grasp_width);
     push_up_point / push_down_point (3,): where a fingertip pushes to flip it on / off (just below /
     above the tip ball in the current end state); plate_center (3,).
     """
@@ -379,7 +406,7 @@ class ToggleParams(SweptFootprint):
     def joint(self) -> JointSpec:
         x_m = 1.35 * self.throw
         return JointSpec("rocker", HINGE, tuple(self.pivot_pos), tuple(self.rocker_axis), (-self.throw, self.throw),
-                         damping=0.002, frictionloss=0.001, armature=1e-4, ref=-self.throw,
+                         damping=0.015, frictionloss=0.001, armature=3e-4, ref=-self.throw,
                          stiffness=(-self.spring, 0.0, self.spring / x_m ** 2), springref=0.0,
                          solref_limit=(0.004, 1.0))
 
@@ -388,6 +415,21 @@ class ToggleParams(SweptFootprint):
 
     def lever_dir_at(self, q: float) -> np.ndarray:
         return move_vector((1.0, 0.0, 0.0), self.joint, q)
+
+    def tip_grasp_pose(self, q: float | None = None) -> np.ndarray:
+        """(4, 4) T_obj_tcp pinching the tip ball across y, pad centre at the ball centre: top-down at
+        the off stop (q = -throw, the default), carried around the pivot for other q."""
+        q0 = -self.throw
+        T0 = topdown_pose(self.tip_pos_at(q0), np.pi / 2)
+        return move_pose(T0, self.joint, (q0 if q is None else q) - q0)
+
+    def grasp_pose_at(self, q: float | None = None) -> np.ndarray:
+        """Common grasp interface: `tip_grasp_pose(q)`."""
+        return self.tip_grasp_pose(q)
+
+    @property
+    def grasp_width(self) -> float:
+        return 2 * self.tip_radius
 
     @property
     def push_up_point(self) -> np.ndarray:

@@ -21,20 +21,22 @@ from mt3.sim.objects.base import BOX, CAPSULE, CYLINDER, SPHERE, add_geom, quat_
 ELLIPSOID = mujoco.mjtGeom.mjGEOM_ELLIPSOID
 PAD_HALF = 0.010      # half height of a Robotiq 2F-85 finger pad (TCP sits at the pad centre)
 PAD_CLEAR = 0.015     # object left above and below the pads where the object is tall enough
+TIP_CLEAR = 0.001     # gap between the fingertips and the surface under a flat object
 RGBA = tuple[float, float, float, float]
 _ALONG_X = quat_y(np.pi / 2)   # turns a z-axis primitive (cylinder/capsule) to lie along x
 
 
 def pinch_z(lo: float, hi: float) -> float:
-    """Pad-centre z for a pinch of a feature spanning z in [lo, hi].
+    """Pad-centre z for a pinch of a feature spanning z in [lo, hi] (lo: the surface below it).
 
     Tall features: PAD_CLEAR + PAD_HALF below the top (like the mug's rim grasp); short ones: the
-    middle, but high enough that the fingertips clear the surface below where the feature allows.
+    middle, but never so low that the fingertips touch the surface below (`TIP_CLEAR`): a flat
+    object (a phone, a key) is then pinched by the lower part of the pads, as a real gripper does.
     """
     margin = PAD_CLEAR + PAD_HALF
     if hi - lo >= 2 * margin:
         return hi - margin
-    return float(min(max((lo + hi) / 2, lo + PAD_HALF), hi))
+    return float(max((lo + hi) / 2, lo + PAD_HALF + TIP_CLEAR))
 
 
 class Part(NamedTuple):
@@ -136,6 +138,10 @@ class Shape:
     def parts(self) -> list[Part]:
         raise NotImplementedError
 
+    def build(self, body: mujoco.MjsBody, prefix: str) -> None:
+        """Fill `body` (object frame) with this shape; geom names start with `prefix`."""
+        emit(body, prefix, self)
+
 
 @dataclass(frozen=True)
 class Cylinder(Shape):
@@ -175,7 +181,8 @@ class Cylinder(Shape):
         h, out = self.body_height, [Part("body", CYLINDER, (self.radius, self.body_height / 2),
                                          (0, 0, self.body_height / 2))]
         if self.neck_height:
-            out.append(Part("neck", CYLINDER, (self.neck_radius, self.neck_height / 2), (0, 0, h + self.neck_height / 2)))
+            out.append(Part("neck", CYLINDER, (self.neck_radius, self.neck_height / 2),
+                            (0, 0, h + self.neck_height / 2)))
             h += self.neck_height
         if self.cap_height:
             r = (self.neck_radius or self.radius) * (1.05 if self.neck_height else 0.97)
@@ -371,7 +378,8 @@ class Handled(Shape):
         elif self.handle == "top":
             post = 0.6 * r
             out.append(Part("handle", CAPSULE, (hr, post), (0, 0, h + reach), _ALONG_X, self.accent_rgba))
-            out += [Part(f"handle_post{k}", CAPSULE, (hr, reach / 2), (s * post, 0, h + reach / 2), rgba=self.accent_rgba)
+            out += [Part(f"handle_post{k}", CAPSULE, (hr, reach / 2), (s * post, 0, h + reach / 2),
+                         rgba=self.accent_rgba)
                     for k, s in enumerate((-1, 1))]
         else:
             out += [Part(f"handle{k}", BOX, (reach / 2, 0.022, 0.005), (s * (r + reach / 2 - 0.002), 0, h - 0.012))
@@ -429,7 +437,8 @@ class Ellipsoid(Shape):
         if self.flat:
             out.append(Part("base", CYLINDER, (self.flat * min(self.rx, self.ry), 0.002), (0, 0, 0.002), group=3))
         if self.stem:
-            out.append(Part("stem", CYLINDER, (0.002, self.stem / 2 + 0.002), (0, 0, 2 * self.rz + self.stem / 2 - 0.002),
+            out.append(Part("stem", CYLINDER, (0.002, self.stem / 2 + 0.002),
+                            (0, 0, 2 * self.rz + self.stem / 2 - 0.002),
                             rgba=self.accent_rgba, collide=False))
         return out
 
@@ -556,7 +565,8 @@ class Disc(Shape):
 
 @dataclass(frozen=True)
 class Key(Shape):
-    """A key lying flat: a round plastic bow (-x) and a metal blade (+x) with teeth on its +y edge."""
+    """A key lying flat: a square plastic bow (-x, side 2 bow_r) and a metal blade (+x) with teeth
+    on its +y edge. Grasped across the bow."""
 
     bow_r: float
     bow_t: float
@@ -575,7 +585,7 @@ class Key(Shape):
 
     @property
     def footprint_radius(self) -> float:
-        return self.bow_r + self.blade_length / 2 + 0.005
+        return float(np.hypot(self.bow_r + self.blade_length / 2, self.bow_r)) + 0.005
 
     @property
     def grasp_point(self) -> tuple:
@@ -592,7 +602,7 @@ class Key(Shape):
     def parts(self) -> list[Part]:
         xb, L, w, t = self._x_bow, self.blade_length, self.blade_w, self.blade_t
         x0 = xb + self.bow_r * 0.8
-        out = [Part("bow", CYLINDER, (self.bow_r, self.bow_t / 2), (xb, 0, self.bow_t / 2)),
+        out = [Part("bow", BOX, (self.bow_r, self.bow_r, self.bow_t / 2), (xb, 0, self.bow_t / 2)),
                Part("blade", BOX, (L / 2, w / 2, t / 2), (x0 + L / 2, 0, t / 2), rgba=self.accent_rgba)]
         pitch = 0.8 * L / len(self.teeth)
         out += [Part(f"tooth{k}", BOX, (pitch * 0.35, d / 2, t / 2), (x0 + L - (k + 0.7) * pitch, w / 2 + d / 2, t / 2),

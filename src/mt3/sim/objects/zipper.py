@@ -19,7 +19,7 @@ from mt3.sim.objects.base import BOX, SLIDE, sample_rgba
 
 TAPE = 0.0015   # half thickness (z) of the zipper tapes (m)
 SLIDER_HZ = 0.004
-TAB_T = 0.002   # half thickness (x) of the pull tab
+TAB_T = 0.003   # half thickness (x) of the pull tab
 
 
 @dataclass(frozen=True)
@@ -29,13 +29,14 @@ class ZipperParams(SweptFootprint):
     depth (x) / length (y) / pouch_height (z): the pouch body, z in [0, pouch_height].
     track_inset: track ends' distance from the pouch's y ends. closed_side: +1 the slider starts
     (zipped) at the +y end, -1 at the -y end. slider_length (y). tab_width (y) / tab_height (z): the
-    pull tab, 4 mm thick along x, standing on the slider. frictionloss (N), damping (N s/m): slider
+    pull tab, 6 mm thick along x, standing on the slider. frictionloss (N), damping (N s/m): slider
     dynamics. rgba: pouch colour; tape_rgba: zipper tapes; tab_rgba: slider and tab.
 
     Derived: slide_axis (3,) unit opening direction; travel (m, joint upper limit); track_top (z);
     tab_pos (3,) the tab's grasp point (centre, 8 mm below its top edge) zipped shut; tab_pos_at(q);
     track_start / track_end (3,) that grasp point at q = 0 / q = travel; tab_top (z); height;
-    tab_grasp_pose(q) (4, 4) T_obj_tcp top-down pinch of the tab, fingers closing along x.
+    tab_grasp_pose(q) (4, 4) T_obj_tcp top-down pinch of the tab, fingers closing along x; the common
+    grasp interface grasp_pose_at(q) = tab_grasp_pose(q) and grasp_width.
     """
 
     depth: float
@@ -93,6 +94,14 @@ class ZipperParams(SweptFootprint):
 
     def tab_grasp_pose(self, q: float = 0.0) -> np.ndarray:
         return topdown_pose(self.tab_pos_at(q), 0.0)
+
+    def grasp_pose_at(self, q: float = 0.0) -> np.ndarray:
+        """Common grasp interface: `tab_grasp_pose(q)`."""
+        return self.tab_grasp_pose(q)
+
+    @property
+    def grasp_width(self) -> float:
+        return 2 * TAB_T
 
     @property
     def joint(self) -> JointSpec:
