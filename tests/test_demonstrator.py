@@ -12,6 +12,9 @@ from mt3.tasks.registry import SKILLS
 from mt3.tasks.suite import SuiteConfig, TaskSuite
 
 SUITE = TaskSuite(SuiteConfig(seed=0, n_instances=5))
+#: The default run records one micro skill of each family; the slow run every micro skill.
+SAMPLE = sorted({s.family.name: name for name, s in reversed(list(SKILLS.items()))}.values())
+REST = sorted(set(SKILLS) - set(SAMPLE))
 
 
 def _task(skill: str, index: int = 0):
@@ -28,7 +31,7 @@ def _demo(skill: str) -> Demo:
     return _DEMOS[skill]
 
 
-@pytest.mark.parametrize("skill", sorted(SKILLS))
+@pytest.mark.parametrize("skill", SAMPLE + [pytest.param(s, marks=pytest.mark.slow) for s in REST])
 def test_scripted_demo_succeeds_and_is_a_valid_mt3_demo(skill):
     task = _task(skill, 1)
     demo = _demo(skill)
@@ -101,3 +104,9 @@ def test_scripted_success_rate_over_20_seeded_scenes(skill):
         except DemoRejected:
             pass
     assert ok >= 19, f"{skill}: {ok}/20"
+
+
+@pytest.mark.parametrize("skill", SAMPLE + [pytest.param(s, marks=pytest.mark.slow) for s in REST])
+def test_micro_skills_record_on_two_more_seeds(skill):
+    for seed in (21, 22):
+        assert record_demo(_task(skill, 0), np.random.default_rng(seed)).n > 10

@@ -64,19 +64,15 @@ def test_no_template_raises() -> None:
 
 def test_paper_skill_names_are_fixed_points() -> None:
     """Every canonical skill name in the paper's seen task list parses to itself."""
-    from pathlib import Path
+    from mt3.tasks.registry import paper_tasks
 
-    csv = Path("/work/shared/paper/seen_tasks.csv")
-    if not csv.exists():
-        pytest.skip("paper task list not available")
-    skills = {line.split(",")[-2] for line in csv.read_text().splitlines()[1:] if line.count(",") >= 2}
+    skills = {name for _, name, _ in paper_tasks("seen")}
     assert len(skills) > 100
     mismatched = {s: parse_command(s).skill for s in skills if parse_command(s).skill != s}
     assert not mismatched
 
 
 SKILLS = ["open drawer", "close drawer", "pick up mug", "place mug in bowl", "insert peg into hole", "press button"]
-SKILLS_UNDER_TEST = SKILLS  # the simulator's micro skills
 
 
 def test_template_match_does_not_load_model(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -131,14 +127,22 @@ def test_resultative_forms_are_templates() -> None:
     assert parse_command("push the tray").skill == "push tray"
 
 
-def test_every_simulated_task_command_matches(matcher: SkillMatcher) -> None:
-    """Each command the simulator's tasks use reaches its micro skill (templates or semantic)."""
-    from mt3.tasks.registry import SKILLS
+def test_every_simulated_task_command_matches() -> None:
+    """Each phrasing of every registered micro skill reaches that skill (templates or semantic),
+    among all the registered skills."""
+    from mt3.tasks.registry import SKILLS as REGISTRY
 
-    assert set(SKILLS) == set(SKILLS_UNDER_TEST)
-    for name, skill in SKILLS.items():
+    everything = SkillMatcher(list(REGISTRY))
+    wrong = {}
+    for name, skill in REGISTRY.items():
         for command in skill.descriptions:
-            assert matcher.match(command).skill == name, command
+            try:
+                got = everything.match(command).skill
+            except UnknownSkillError:
+                got = None
+            if got != name:
+                wrong[command] = got
+    assert not wrong
 
 
 def test_unrelated_command_raises_with_suggestions(matcher: SkillMatcher) -> None:

@@ -109,6 +109,10 @@ def sim_tasks(
         console.print(f"[bold]{len(table)} {title}s[/bold]: " + ", ".join(f"{k} {v}" for k, v in table.items()))
     console.print(f"[bold]{len(the_suite)} tasks[/bold] ({counts['split']['seen']} seen, "
                   f"{counts['split']['unseen']} unseen) over {counts['instances']} object instances")
+    from mt3.sim.objects import CATEGORIES
+
+    console.print(f"[bold]object library[/bold]: {len(CATEGORIES)} categories, "
+                  f"{sum(c.n_instances for c in CATEGORIES.values())} instances")
     if list_tasks:
         for task in the_suite:
             console.print(f"{task.id:40s} {task.split:7s} \"{task.description}\"")
