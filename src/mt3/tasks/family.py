@@ -19,7 +19,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from mt3.geometry import se3
+from mt3.sim.objects.base import topdown  # noqa: F401  (the families' top-down pinch)
 
 OPEN, CLOSED = 0.0, 1.0
 APPROACH = 0.10          # m above the interaction point for the start pose
@@ -64,7 +64,8 @@ class Family:
     macro: the paper's macro skill (short name, `mt3.tasks.registry.MACROS`).
     demonstrator(target_params, secondary_params, skill_params) -> [Keyframe] (target frame).
     success(world, ctx) -> bool, read from simulator state only.
-    phrasings: command templates with {target} and {secondary} ("open the {target}"); >= 3.
+    phrasings: command templates with {target}, {secondary} and any of the micro skill's params
+        ("open the {target}", "remove the {item} from the {target}"); >= 3.
     initial_joints(target_params, skill_params) -> {joint suffix: qpos} set before an episode.
     secondary_grasp(secondary_params) -> (4, 4) T_obj_tcp of the grasp the held object starts in.
     fit(target_params, secondary_params, skill_params) -> target_params: a target made to fit the
@@ -116,7 +117,8 @@ class MicroSkill:
     def descriptions(self) -> tuple[str, ...]:
         """The commands for this skill; the first is the one a demonstration records."""
         sec = noun(self.secondary) if self.secondary else ""
-        return tuple(p.format(target=noun(self.category), secondary=sec) for p in self.family.phrasings)
+        words = {k: noun(str(v)) for k, v in self.params.items()}
+        return tuple(p.format(**words, target=noun(self.category), secondary=sec) for p in self.family.phrasings)
 
     @property
     def description(self) -> str:
@@ -134,13 +136,6 @@ class MicroSkill:
     @property
     def secondary_grasp(self) -> Callable[[Any], np.ndarray] | None:
         return self.family.secondary_grasp
-
-
-def topdown(p: np.ndarray | tuple, phi: float = 0.0) -> np.ndarray:
-    """(4,4) EE pose at point p with z pointing down and the fingers closing along angle phi (about z)."""
-    c, s = np.cos(phi), np.sin(phi)
-    R = np.array([[-s, c, 0.0], [c, s, 0.0], [0.0, 0.0, -1.0]])
-    return se3.make(R, np.asarray(p, dtype=np.float64))
 
 
 def up(T: np.ndarray, dz: float) -> np.ndarray:

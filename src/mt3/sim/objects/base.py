@@ -73,6 +73,16 @@ def add_geom(body: mujoco.MjsBody, name: str | None, gtype: Any, size, pos=(0, 0
     return g
 
 
+def topdown(p: np.ndarray | tuple, phi: float = 0.0) -> np.ndarray:
+    """(4, 4) TCP pose at point p (object frame) pointing down (EE z = -z) with the fingers closing
+    along angle phi about z (EE y = (cos phi, sin phi, 0)): a top-down pinch."""
+    c, s = np.cos(phi), np.sin(phi)
+    T = np.eye(4)
+    T[:3, :3] = [[-s, c, 0.0], [c, s, 0.0], [0.0, 0.0, -1.0]]
+    T[:3, 3] = np.asarray(p, dtype=np.float64)
+    return T
+
+
 def quat_z(angle: float) -> np.ndarray:
     """wxyz quaternion of a rotation by `angle` about z."""
     return np.array([np.cos(angle / 2), 0.0, 0.0, np.sin(angle / 2)])

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from mt3.sim.objects.base import BOX, CYLINDER, add_geom, quat_z, sample_rgba
+from mt3.sim.objects.base import BOX, CYLINDER, add_geom, quat_z, sample_rgba, topdown
 
 
 @dataclass(frozen=True)
@@ -35,8 +35,6 @@ class BowlParams:
         """(4, 4) T_obj_tcp pinching the rim wall on +x (wall segment 0) from above, fingers along x.
 
         The bowl is too wide to grasp across; one finger goes inside, one outside that wall."""
-        from mt3.tasks.family import topdown   # lazy: mt3.tasks imports the object registry
-
         z = self.height - 0.013                                   # pads just below the rim
         r = self.inner_radius + self.wall_thickness / 2 + (z - self.floor_height) * np.tan(self.flare)
         return topdown((r, 0.0, z), 0.0)

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from mt3.sim.objects.base import BOX, CAPSULE, CYLINDER, add_geom, quat_z, sample_rgba
+from mt3.sim.objects.base import BOX, CAPSULE, CYLINDER, add_geom, quat_z, sample_rgba, topdown
 
 
 @dataclass(frozen=True)
@@ -33,8 +33,6 @@ class MugParams:
     @property
     def grasp_pose(self) -> np.ndarray:
         """(4, 4) T_obj_tcp of that rim grasp, fingers closing across the body, square to the handle."""
-        from mt3.tasks.family import topdown   # lazy: mt3.tasks imports the object registry
-
         return topdown((0.0, 0.0, self.grasp_height), self.handle_yaw + np.pi / 2)
 
     @property

@@ -6,12 +6,13 @@ from `height` down to `floor` (blind hole).
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from mt3.sim.objects.base import BOX, add_geom, sample_rgba
+from mt3.sim.objects.base import BOX, add_geom, sample_rgba, topdown
 
 
 @dataclass(frozen=True)
@@ -37,13 +38,17 @@ class PegParams:
     @property
     def grasp_pose(self) -> np.ndarray:
         """(4, 4) T_obj_tcp at `grasp_height`, fingers closing across the x faces."""
-        from mt3.tasks.family import topdown   # lazy: mt3.tasks imports the object registry
-
         return topdown((0.0, 0.0, self.grasp_height), 0.0)
 
     @property
     def grasp_width(self) -> float:
         return 2 * self.half_side
+
+    @property
+    def outline(self) -> np.ndarray:
+        """(4, 2) the bottom face's corners (object frame)."""
+        a = self.half_side
+        return np.array([[a, a], [-a, a], [-a, -a], [a, -a]])
 
 
 @dataclass(frozen=True)
@@ -61,6 +66,14 @@ class HoleParams:
     @property
     def depth(self) -> float:
         return self.height - self.floor
+
+    def fitted_to(self, peg: PegParams, clearance: float) -> "HoleParams":
+        """This block with its hole sized to `peg`: half side = the peg's + clearance."""
+        return dataclasses.replace(self, hole_half=peg.half_side + clearance)
+
+    def contains(self, points_xy: np.ndarray, slack: float) -> bool:
+        """Whether every (x, y) point lies inside the square hole, `slack` m outside it allowed."""
+        return bool(np.abs(np.asarray(points_xy)).max() <= self.hole_half + slack)
 
 
 def sample_peg(rng: np.random.Generator) -> PegParams:

@@ -16,7 +16,7 @@ from typing import Any, NamedTuple
 import mujoco
 import numpy as np
 
-from mt3.sim.objects.base import BOX, CAPSULE, CYLINDER, SPHERE, add_geom, quat_y, quat_z
+from mt3.sim.objects.base import BOX, CAPSULE, CYLINDER, SPHERE, add_geom, quat_y, quat_z, topdown
 
 ELLIPSOID = mujoco.mjtGeom.mjGEOM_ELLIPSOID
 PAD_HALF = 0.010      # half height of a Robotiq 2F-85 finger pad (TCP sits at the pad centre)
@@ -122,8 +122,6 @@ class Shape:
     @property
     def grasp_pose(self) -> np.ndarray:
         """(4, 4) T_obj_tcp of the top-down pinch at `grasp_point`, fingers closing along `grasp_phi`."""
-        from mt3.tasks.family import topdown   # lazy: mt3.tasks imports the object registry
-
         return topdown(self.grasp_point, self.grasp_phi)
 
     @property
