@@ -14,7 +14,7 @@ from mt3.sim.world import build_world
 from mt3.tasks.family import SkillContext
 from mt3.tasks.registry import SKILLS
 
-INSERT = SKILLS["insert hexagon block into shape sorter"]
+INSERT = SKILLS["insert rectangle block into shape sorter"]
 
 
 def test_outlines_have_their_flats_across_y():
@@ -27,7 +27,7 @@ def test_outlines_have_their_flats_across_y():
 @pytest.mark.parametrize("receptacle", ["shape_sorter", "grab_board"])
 def test_every_hole_fits_its_block_within_two_millimetres(receptacle):
     for i in range(7):
-        block = make_instance("hexagon_block", i).params
+        block = make_instance("rectangle_block", i).params
         hole = INSERT.family.fit(make_instance(receptacle, i).params, block, INSERT.params)
         assert hole.contains(block.outline, 0.0)                        # it goes in
         assert not hole.contains(block.outline * (1 + 0.0021 / block.apothem), 0.0)  # > 2 mm: no
@@ -35,13 +35,13 @@ def test_every_hole_fits_its_block_within_two_millimetres(receptacle):
 
 @pytest.fixture(scope="module")
 def world():
-    block = make_instance("hexagon_block", 1)
+    block = make_instance("rectangle_block", 1)
     sorter = make_instance("shape_sorter", 1)
     sorter = dataclasses.replace(sorter, params=INSERT.family.fit(sorter.params, block.params, INSERT.params))
     objs = [SceneObject("shape_sorter", sorter.builder(), se3.make_4dof(0.6, 0.0, TABLE_HEIGHT, 0.4), free=False),
-            SceneObject("hexagon_block", block.builder(), se3.make_4dof(0.5, 0.3, TABLE_HEIGHT, 0.0))]
+            SceneObject("rectangle_block", block.builder(), se3.make_4dof(0.5, 0.3, TABLE_HEIGHT, 0.0))]
     w = build_world(objs, render=False)
-    w.ctx = SkillContext(target="shape_sorter", params=sorter.params, secondary="hexagon_block",
+    w.ctx = SkillContext(target="shape_sorter", params=sorter.params, secondary="rectangle_block",
                          secondary_params=block.params, rest_z=TABLE_HEIGHT)
     return w
 
@@ -51,12 +51,12 @@ def test_only_an_aligned_block_deep_in_the_hole_counts(world):
     T_sorter = world.object_pose("shape_sorter")
 
     def block_at(x=0.0, z=p.floor + 0.001, yaw=0.0):
-        world.set_object_pose("hexagon_block", T_sorter @ se3.make_4dof(x, 0.0, z, yaw))
+        world.set_object_pose("rectangle_block", T_sorter @ se3.make_4dof(x, 0.0, z, yaw))
         return INSERT.success(world, world.ctx)
 
-    assert block_at() and block_at(yaw=np.pi / 3)           # a hexagon fits every 60 deg
+    assert block_at() and block_at(yaw=np.pi)               # a rectangle fits every 180 deg
     assert not block_at(x=0.003)                            # 3 mm off: through the wall
-    assert not block_at(yaw=np.pi / 6)                      # turned half way between its symmetries
+    assert not block_at(yaw=np.deg2rad(15))                 # turned: keyed, it jams
     assert not block_at(z=p.height - 0.5 * p.depth)         # half way down
     assert not block_at(z=p.height + 0.01)                  # on the rim
 
