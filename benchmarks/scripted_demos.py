@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from mt3.errors import DemoRejected
+from mt3.errors import MT3Error
 from mt3.tasks.demonstrator import record_demo
 from mt3.tasks.registry import SKILLS
 from mt3.tasks.suite import SuiteConfig, TaskSuite
@@ -29,7 +29,7 @@ def run(scenes: int, seed: int, skills: list[str]) -> list[tuple[str, int, int, 
             try:
                 record_demo(task, np.random.default_rng(1000 + k))
                 ok += 1
-            except DemoRejected as exc:
+            except MT3Error as exc:  # a rejected demo, or a scene that could not be built
                 failures.append(f"scene {k} {task.id}: {exc}")
             times.append(time.perf_counter() - t0)
         rows.append((skill, ok, scenes, float(np.mean(times)), failures))

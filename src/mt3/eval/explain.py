@@ -65,8 +65,8 @@ from mt3.tasks.suite import SuiteConfig, TaskSuite
         raise ConfigError(f"episode {index} made no retrieval decision ({record.get('error') or 'no plan'}); nothing to explain")
     suite = TaskSuite(SuiteConfig.from_dict(config["suite"]))
     task = suite[record["task"]]
-    episode = make_episode(task, suite.scene_rng(task, EVAL_STREAM + record["rollout"]),
-                           depth_noise=config.get("depth_noise", False))
+    seed = (record.get("seeds") or {}).get("scene") or suite.scene_seed(task, EVAL_STREAM + record["rollout"])
+    episode = make_episode(task, np.random.default_rng(seed), depth_noise=config.get("depth_noise", False))
     try:
         obs = episode.world.capture()
     finally:

@@ -17,13 +17,15 @@ from typing import Any, Callable
 import numpy as np
 
 from mt3.api import DEFAULT_ENCODER, DEFAULT_ESTIMATOR, ENCODER_CHOICES, ESTIMATOR_CHOICES, default_components
-from mt3.errors import ConfigError, DemoRejected
+from mt3.errors import ConfigError, SimError
 from mt3.eval.attribution import Truth, attribute
 from mt3.eval.rollout import run_policy
 from mt3.eval.report import write_report
 
 #: Scene streams: demo k of a task uses scene_rng(task, k); evaluation rollout k uses EVAL_STREAM + k.
 EVAL_STREAM = 1000
+RETRY_STREAM = 500      # a redrawn evaluation scene uses EVAL_STREAM + k + RETRY_STREAM * attempt
+SCENE_ATTEMPTS = 3
 
 
 @dataclass
@@ -83,7 +85,7 @@ class BenchConfig:
 
 #: Named presets for `mt3 bench --suite`: a suite preset of `mt3.tasks.suite.SUITES` plus the
 #: rollouts per task. "quick" is the default main job (<= 5 min on 2 cores).
-PRESETS: dict[str, dict[str, Any]] = {"quick": dict(rollouts=2), "standard": dict(rollouts=2),
+PRESETS: dict[str, dict[str, Any]] = {"quick": dict(rollouts=2), "standard": dict(rollouts=1),
                                       "controlled": dict(rollouts=2), "all": dict(rollouts=2)}
 
 
@@ -115,7 +117,7 @@ def record_demos(suite, tasks, store, demos_per_task: int, attempts: int, advanc
                 rng = suite.scene_rng(task, k + attempt * demos_per_task)
                 try:
                     demo = record_demo(task, rng, depth_noise=depth_noise)
-                except DemoRejected as exc:
+                except SimError as exc:  # rejected, or a scene that could not be built: next scene
                     log.append({"task": task.id, "demo": k, "attempt": attempt, "rejected": str(exc)})
                     continue
                 demo_id = teacher.add_demo(demo)
@@ -144,7 +146,14 @@ def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps:
     from mt3.tasks.episode import make_episode
 
     t0 = time.perf_counter()
-    episode = make_episode(task, suite.scene_rng(task, EVAL_STREAM + k), depth_noise=depth_noise)
+    for attempt in range(SCENE_ATTEMPTS):   # a scene that cannot be built is redrawn, seeded
+        stream = EVAL_STREAM + k + RETRY_STREAM * attempt
+        try:
+            episode = make_episode(task, suite.scene_rng(task, stream), depth_noise=depth_noise)
+            break
+        except SimError:
+            if attempt == SCENE_ATTEMPTS - 1:
+                raise
     try:
         gt = task.ground_truth(episode.world)
         live = Truth(task.skill.name, task.instance.category, task.instance.id, gt["T_world_obj"])
@@ -165,7 +174,7 @@ def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps:
         "seeds": {"instance": instance_seed(task.instance.category, task.instance.index, task.instance.seed),
                   "secondary": None if task.secondary is None else instance_seed(
                       task.secondary.category, task.secondary.index, task.secondary.seed),
-                  "scene": suite.scene_seed(task, EVAL_STREAM + k)},
+                  "scene": suite.scene_seed(task, stream)},
         "hidden_fraction": episode.info.get("hidden_fraction"),
     }
 

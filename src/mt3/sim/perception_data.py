@@ -47,7 +47,7 @@ class ObjectSource:
 def procedural_sources(n_per_category: int, seed: int = 0, categories: tuple[str, ...] | None = None) -> list[ObjectSource]:
     """The first ``n_per_category`` procedural instances of each category (``mt3.sim.objects``)."""
     out = []
-    for cat in categories or tuple(objects.CATEGORIES):
+    for cat in categories or tuple(objects.CORE):   # the shipped models were trained on these
         for inst in objects.make_instances(cat, n_per_category, seed=seed):
             build = inst.builder()
             out.append(ObjectSource(inst.id, cat, inst.split, lambda spec, body, prefix, b=build: b(body, prefix)))

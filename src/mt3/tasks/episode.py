@@ -23,6 +23,7 @@ from mt3.tasks.suite import Task
 #: fingers close along (EE y, rad), each uniform in +-.
 GRASP_SHIFT = 0.01
 GRASP_TURN = np.deg2rad(10.0)
+GRASP_TRIES = 5
 #: Control periods (1 s at 30 Hz) the robot holds still before the success check, so a check of
 #: "at rest" means still after a second, and a falling object has fallen.
 SETTLE_STEPS = 30
@@ -88,10 +89,7 @@ def make_episode(task: Task, rng: np.random.Generator, render: bool = True, dept
     world.forward()
     T_tcp_held = None
     if task.secondary is not None:
-        T_obj_tcp = task.skill.secondary_grasp(task.secondary.params)
-        if task.perturb_grasp:
-            T_obj_tcp = perturbed_grasp(T_obj_tcp, grasp_rng)
-        T_tcp_held = grasp_secondary(world, robot, task, T_obj_tcp)
+        T_tcp_held = hold_secondary(world, robot, task, grasp_rng)
     robot.hold(10)
     if task.skill.family.monitor is not None:   # watches the episode from here on
         monitor = task.skill.family.monitor(task.context(world))
@@ -111,6 +109,23 @@ def teleport_arm(world: Any, robot: Any, T_world_ee: np.ndarray, carry: str | No
     world.set_arm_qpos(q)
     if T_ee_obj is not None:
         world.set_object_pose(carry, world.T_world_ee @ T_ee_obj)
+
+
+def hold_secondary(world: Any, robot: SimRobot, task: Task, rng: np.random.Generator) -> np.ndarray:
+    """The secondary object in the closed gripper at its nominal grasp, perturbed when the task
+    says so; a perturbation the object slips out of (a pad off a short object's top) is drawn
+    again, up to GRASP_TRIES times. Returns the settled in-hand pose T_tcp_obj (4, 4)."""
+    nominal = task.skill.secondary_grasp(task.secondary.params)
+    for attempt in range(GRASP_TRIES if task.perturb_grasp else 1):
+        T_obj_tcp = perturbed_grasp(nominal, rng) if task.perturb_grasp else nominal
+        try:
+            return grasp_secondary(world, robot, task, T_obj_tcp)
+        except SimError:
+            if attempt == GRASP_TRIES - 1 or not task.perturb_grasp:
+                raise
+            world.set_gripper(0.0)
+            robot.hold(15)
+    raise AssertionError("unreachable")
 
 
 def grasp_secondary(world: Any, robot: SimRobot, task: Task, T_obj_tcp: np.ndarray) -> np.ndarray:

@@ -112,11 +112,11 @@ class SuiteConfig:
 
 
 #: Suite presets (the `SuiteConfig` fields they set). quick: one micro skill per macro skill, 2 seen
-#: + 1 unseen instance each; standard: up to 3 micro skills per macro skill, 5 instances (4 + 1);
+#: + 1 unseen instance each; standard: up to 3 micro skills per macro skill, the same instances;
 #: controlled: quick with the target yaw over +-180 deg.
 SUITES: dict[str, dict[str, Any]] = {
     "quick": dict(per_macro=1, indices=(0, 1, 4)),
-    "standard": dict(per_macro=3, n_instances=5),
+    "standard": dict(per_macro=3, indices=(0, 1, 4)),
     "controlled": dict(per_macro=1, indices=(0, 1, 4), yaw_range_deg=180.0),
     "all": dict(),
 }
@@ -229,9 +229,10 @@ class Task:
     def _place_distractor(self, k: int, rng: np.random.Generator, circles: list, lo: np.ndarray,
                           hi: np.ndarray, same: bool = False) -> tuple[ObjectInstance, np.ndarray]:
         """A distractor (a clutter primitive, or with `same` an instance of the target's category)
-        and a free xy for it (rejection sampling; a new object when one does not fit)."""
-        for _ in range(10):
-            inst = self._kin(rng) if same else make_distractor(k, rng)
+        and a free xy for it (rejection sampling; a new object when one does not fit; a large
+        same-category object that fits nowhere gives way to a clutter primitive)."""
+        for attempt in range(10):
+            inst = self._kin(rng) if same and attempt < 3 else make_distractor(k, rng)
             r = inst.footprint_radius
             for _ in range(200):
                 xy = rng.uniform(lo + r, hi - r)

@@ -67,9 +67,12 @@ class HoleParams:
     def depth(self) -> float:
         return self.height - self.floor
 
-    def fitted_to(self, peg: PegParams, clearance: float) -> "HoleParams":
-        """This block with its hole sized to `peg`: half side = the peg's + clearance."""
-        return dataclasses.replace(self, hole_half=peg.half_side + clearance)
+    def fitted_to(self, held, clearance: float) -> "HoleParams":
+        """This block with its square hole sized to a held object with a square `outline`
+        (a peg, a square block): half side = the object's + clearance."""
+        half = float(np.abs(np.asarray(held.outline)).max())
+        return dataclasses.replace(self, hole_half=half + clearance,
+                                   outer_half=max(self.outer_half, half + clearance + 0.02))
 
     def contains(self, points_xy: np.ndarray, slack: float) -> bool:
         """Whether every (x, y) point lies inside the square hole, `slack` m outside it allowed."""

@@ -24,19 +24,46 @@ import mujoco
 import numpy as np
 
 from mt3.sim.objects.base import (BOX, CAPSULE, CYLINDER, SLIDE, Category, add_geom, quat_y,
-                                  sample_rgba)
+                                  sample_rgba, topdown)
 from mt3.sim.objects.shapes import pinch_z, ring
 
 RGBA = tuple[float, float, float, float]
 _ALONG_X, _ALONG_Y = quat_y(np.pi / 2), np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])
 GRIP = dict(friction=(1.2, 0.01, 0.001), condim=4)
 BALL = mujoco.mjtJoint.mjJNT_BALL
+HANDLE_OUT = 0.028   # m from an item's +x side to its handle bar's axis (room for a finger)
 
 
-def _topdown(p, phi: float = 0.0) -> np.ndarray:
-    from mt3.tasks.family import topdown   # lazy: mt3.tasks imports the object registry
+#: Turns a held tool's working frame (its axis or plane upright) to lie on the table: w_x -> z,
+#: w_y -> -y, w_z -> x.
+_LAY = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
 
-    return topdown(p, phi)
+
+def _pose(R, t) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, t
+    return T
+
+
+def _work_body(body, prefix: str, T_obj_work: np.ndarray):
+    """A child body fixed at T_obj_work: a held tool's geometry is built in its working frame
+    (upright: what the families script) while the object frame is how it rests on the table."""
+    b = body.add_body()
+    b.name = f"{prefix}work"
+    b.pos = T_obj_work[:3, 3].copy()
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, T_obj_work[:3, :3].flatten())
+    b.quat = q
+    return b
+
+
+class Held:
+    """Mixin of held tools: `work` (4, 4) T_obj_work, the working frame in the resting object
+    frame; `work_grasp` T_work_tcp, how the tool is held; `hold_pose` = work @ work_grasp."""
+
+    @property
+    def hold_pose(self) -> np.ndarray:
+        return self.work @ self.work_grasp
 
 
 def _u(rng, lo, hi) -> float:
@@ -69,7 +96,8 @@ class Rider:
     base: "mat" (a 1 mm goal mat with the goal zone drawn at x = `path`), "slot"/"bin" (a block
     with a rectangular opening ox x oy, `depth` tall) or "hole" (round opening, diameter ox).
     item: "box" (ix x iy x iz) or "rod" (radius ix, length iz), `handle` (> 0: a bar of that
-    radius on the item's +x side at 0.6 iz) -- the item frame: origin at its bottom face centre.
+    radius on the item's +x side, HANDLE_OUT out, at `handle_z`) -- the item frame: origin at its
+    bottom face centre.
     """
 
     base: str
@@ -108,26 +136,27 @@ class Rider:
 
     @property
     def footprint_radius(self) -> float:
-        item = float(np.hypot(self.ix, self.iy)) / (1 if self.item == "rod" else 2) + self.handle * 4
+        item = float(np.hypot(self.ix, self.iy)) / (1 if self.item == "rod" else 2)
+        item += (HANDLE_OUT + 0.01) * bool(self.handle)
         return max(float(np.hypot(self.sx, self.sy)) / 2, item + abs(self.path) / 2) + 0.01
 
     @property
     def handle_z(self) -> float:
-        """z of the handle bar's axis (item frame): high enough for the fingertips to clear the table."""
-        return max(0.6 * self.iz, 0.032)
+        """z of the handle bar's axis (item frame): 2 cm over the item's top, so that the open inner
+        finger clears the item on the way down (and the fingertips the table)."""
+        return max(self.iz + 0.02, 0.032)
 
     @property
     def grasp_pose(self) -> np.ndarray:
         """(4, 4) T_obj_tcp (base frame, item at its start) of a top-down pinch: the handle bar
         (fingers across x) if any, else the part of the item above the rim, across its narrow side."""
         if self.handle:
-            return _topdown((self.ix / 2 + 2 * self.handle, 0.0, self.item_z + self.handle_z + 0.004), 0.0)
+            return topdown((self.ix / 2 + HANDLE_OUT, 0.0, self.item_z + self.handle_z + 0.004), 0.0)
         top = self.item_z + self.iz
         z = pinch_z(max(self.rim, self.item_z), top) if self.base != "bin" else pinch_z(self.item_z, top)
-        if self.base != "bin":
-            z = max(z, self.rim + 0.024)
+        z = max(z, self.rim + 0.024) if self.base != "bin" else top - 0.015   # fingertips clear rim / floor
         narrow_y = self.item == "box" and self.iy < self.ix
-        return _topdown((0.0, 0.0, z), np.pi / 2 if narrow_y else 0.0)
+        return topdown((0.0, 0.0, z), np.pi / 2 if narrow_y else 0.0)
 
     @property
     def grasp_width(self) -> float:
@@ -157,13 +186,13 @@ def build_rider(body: mujoco.MjsBody, prefix: str, p: Rider) -> None:
     else:
         add_geom(item, f"{prefix}item_body", BOX, (p.ix / 2, p.iy / 2, p.iz / 2), (0, 0, p.iz / 2), p.item_rgba, **kw)
     if p.handle:
-        hz, hx, hy = p.handle_z, p.ix / 2 + 2 * p.handle, min(0.035, p.iy / 3)
+        hz, hx, hy = p.handle_z, p.ix / 2 + HANDLE_OUT, min(0.035, p.iy / 3)
         add_geom(item, f"{prefix}handle", CAPSULE, (p.handle, hy), (hx, 0, hz), p.item_rgba,
                  quat=_ALONG_Y, mass=0.02, **GRIP)
         lo = min(hz, 0.5 * p.iz)   # the arms: posts from the item's side up to the bar
         for k, s in enumerate((1, -1)):
-            add_geom(item, f"{prefix}handle_arm{k}", BOX, (p.handle * 1.5, p.handle, (hz - lo) / 2 + p.handle),
-                     (p.ix / 2 + p.handle, s * hy, (hz + lo) / 2), p.item_rgba, mass=0.01)
+            add_geom(item, f"{prefix}handle_arm{k}", BOX, (HANDLE_OUT / 2, p.handle, (hz - lo) / 2 + p.handle),
+                     (p.ix / 2 + HANDLE_OUT / 2, s * (hy + p.handle), (hz + lo) / 2), p.item_rgba, mass=0.01)
 
 
 def _rider(base, item, sizes: dict, density, friction, **fixed):
@@ -185,8 +214,8 @@ def _holder(base, item, outer, item_sizes, density, friction=0.7):
     def sizes():
         s = dict(item_sizes)
         s["depth"] = depth
-        s["ox"] = lambda v: (2 * v["ix"] if item == "rod" else v["ix"]) + (c if base != "bin" else 0.09)
-        s["oy"] = lambda v: (2 * v["ix"] if item == "rod" else v["iy"]) + (c if base != "bin" else 0.09)
+        s["ox"] = lambda v: (2 * v["ix"] if item == "rod" else v["ix"]) + c
+        s["oy"] = lambda v: (2 * v["ix"] if item == "rod" else v["iy"]) + c
         s["sx"] = lambda v: v["ox"] + 2 * wall
         s["sy"] = lambda v: v["oy"] + 2 * wall
         return s
@@ -195,14 +224,14 @@ def _holder(base, item, outer, item_sizes, density, friction=0.7):
 
 # --------------------------------------------------------------------------- hang
 @dataclass(frozen=True)
-class Ring:
-    """A loop of centre radius R and tube radius r in the object y-z plane (normal x), its bottom
-    at the origin, with a grip tab (tw wide along y, tt thick along x, th tall) on top."""
+class Ring(Held):
+    """Working frame: a loop of centre radius R and tube radius r in the y-z plane (normal x), its
+    bottom at the origin, with a grip tab (tw wide along y, 2r thick along x, th tall) on top.
+    At rest it lies flat, the loop centred over the object origin, the tab toward +x."""
 
     R: float
     r: float
     tw: float
-    tt: float
     th: float
     rgba: RGBA
     mass: float = 0.03
@@ -212,33 +241,39 @@ class Ring:
         return self.R + self.r
 
     @property
-    def height(self) -> float:
+    def tab_top(self) -> float:
         return 2 * (self.R + self.r) + self.th
 
     @property
+    def height(self) -> float:
+        return 2 * self.r
+
+    @property
     def footprint_radius(self) -> float:
-        return self.R + self.r + 0.005
+        return self.R + self.r + self.th + 0.005
 
     @property
-    def grasp_pose(self) -> np.ndarray:
+    def work(self) -> np.ndarray:
+        return _pose(_LAY, (0.0, 0.0, self.r)) @ _pose(np.eye(3), (0.0, 0.0, -self.centre_z))
+
+    @property
+    def work_grasp(self) -> np.ndarray:
         """Pads on the tab's upper part, fingers closing along x (across its thickness)."""
-        return _topdown((0.0, 0.0, self.height - 0.011), 0.0)
-
-    @property
-    def grasp_width(self) -> float:
-        return self.tt
+        return topdown((0.0, 0.0, self.tab_top - 0.011), 0.0)
 
 
 def build_ring(body, prefix: str, p: Ring) -> None:
+    body = _work_body(body, prefix, p.work)
     n = 12
     seg = p.R * np.tan(np.pi / n) + p.r * 0.3
     for k in range(n):
         a = 2 * np.pi * k / n
         pos = (0.0, p.R * np.cos(a), p.centre_z + p.R * np.sin(a))
         quat = (np.cos((a) / 2), np.sin(a / 2), 0.0, 0.0)   # capsule (z) tangent to the loop in y-z
-        add_geom(body, f"{prefix}loop{k}", CAPSULE, (p.r, seg), pos, p.rgba, quat=quat, mass=p.mass / (n + 2), **GRIP)
+        add_geom(body, f"{prefix}loop{k}", CAPSULE, (p.r, seg), pos, p.rgba, quat=quat, mass=p.mass / (n + 2),
+                 friction=(1.0, 0.02, 0.01), condim=6)   # rolling friction: a hung ring stops swinging
     top = 2 * p.centre_z
-    add_geom(body, f"{prefix}tab", BOX, (p.tt / 2, p.tw / 2, p.th / 2 + p.r / 2), (0, 0, top + p.th / 2 - p.r / 2),
+    add_geom(body, f"{prefix}tab", BOX, (p.r, p.tw / 2, p.th / 2 + p.r / 2), (0, 0, top + p.th / 2 - p.r / 2),
              p.rgba, mass=2 * p.mass / (n + 2), **GRIP)
 
 
@@ -304,7 +339,7 @@ class Lying:
     @property
     def grasp_pose(self) -> np.ndarray:
         """Across the body near its top end, fingers closing along y."""
-        return _topdown((self.grasp_x, 0.0, self.radius), np.pi / 2)
+        return topdown((self.grasp_x, 0.0, self.radius), np.pi / 2)
 
     @property
     def grasp_x(self) -> float:
@@ -334,8 +369,9 @@ def build_lying(body, prefix: str, p: Lying) -> None:
 
 # --------------------------------------------------------------------------- tools
 @dataclass(frozen=True)
-class Pencil:
-    """A rod (radius, length) along z, its tip at the origin (a 1.5 cm tapered capsule)."""
+class Pencil(Held):
+    """Working frame: a rod (radius, length) along z, its tip at the origin (a tapered capsule),
+    held 3 cm from its end. At rest it lies along x, centred over the origin, tip toward -x."""
 
     radius: float
     length: float
@@ -344,15 +380,24 @@ class Pencil:
 
     @property
     def height(self) -> float:
-        return self.length
+        return 2 * self.radius
 
     @property
     def footprint_radius(self) -> float:
-        return self.radius + 0.005
+        return self.length / 2 + 0.005
+
+    @property
+    def work(self) -> np.ndarray:
+        return _pose(_LAY, (-self.length / 2, 0.0, self.radius))
+
+    @property
+    def work_grasp(self) -> np.ndarray:
+        return topdown((0.0, 0.0, self.length - 0.03), 0.0)
 
     @property
     def grasp_pose(self) -> np.ndarray:
-        return _topdown((0.0, 0.0, self.length - 0.03), 0.0)
+        """A top-down pinch across the lying pencil's middle, the pads' centre 1 cm up."""
+        return topdown((0.0, 0.0, 0.01), np.pi / 2)
 
     @property
     def grasp_width(self) -> float:
@@ -360,8 +405,10 @@ class Pencil:
 
 
 def build_pencil(body, prefix: str, p: Pencil) -> None:
-    add_geom(body, f"{prefix}shaft", CYLINDER, (p.radius, (p.length - 0.012) / 2), (0, 0, 0.012 + (p.length - 0.012) / 2),
-             p.rgba, mass=p.mass, **GRIP)
+    body = _work_body(body, prefix, p.work)
+    half = (p.length - 0.012) / 2
+    add_geom(body, f"{prefix}shaft", CYLINDER, (p.radius, half), (0, 0, 0.012 + half),
+             p.rgba, mass=p.mass, friction=(1.2, 0.01, 0.002), condim=6)
     add_geom(body, f"{prefix}tip", CAPSULE, (p.radius * 0.5, 0.004), (0, 0, p.radius * 0.5 + 0.004),
              (0.85, 0.7, 0.5, 1), mass=0.0005)
 
@@ -394,8 +441,9 @@ def build_sharpener(body, prefix: str, p: Sharpener) -> None:
         add_geom(body, f"{prefix}{q.name}", BOX, q.size, q.pos, p.rgba, quat=q.quat)
     o = p.hole_r + 0.008
     for k, s in enumerate((1, -1)):   # the block around the ring
-        add_geom(body, f"{prefix}side_x{k}", BOX, ((p.hx - o) / 2, p.hy, h / 2), (s * (o + p.hx) / 2, 0, p.floor + h / 2), p.rgba)
-        add_geom(body, f"{prefix}side_y{k}", BOX, (o, (p.hy - o) / 2, h / 2), (0, s * (o + p.hy) / 2, p.floor + h / 2), p.rgba)
+        z = p.floor + h / 2
+        add_geom(body, f"{prefix}side_x{k}", BOX, ((p.hx - o) / 2, p.hy, h / 2), (s * (o + p.hx) / 2, 0, z), p.rgba)
+        add_geom(body, f"{prefix}side_y{k}", BOX, (o, (p.hy - o) / 2, h / 2), (0, s * (o + p.hy) / 2, z), p.rgba)
 
 
 @dataclass(frozen=True)
@@ -424,7 +472,7 @@ class Lighter:
 
     @property
     def grasp_pose(self) -> np.ndarray:
-        return _topdown((0.4 * self.hl, 0.0, pinch_z(0.0, self.ht)), np.pi / 2)
+        return topdown((0.4 * self.hl, 0.0, pinch_z(0.0, self.ht)), np.pi / 2)
 
     @property
     def grasp_width(self) -> float:
@@ -434,7 +482,7 @@ class Lighter:
 def build_lighter(body, prefix: str, p: Lighter) -> None:
     add_geom(body, f"{prefix}handle", BOX, (p.hl / 2, p.hw / 2, p.ht / 2), (p.hl / 2, 0, p.ht / 2), p.rgba,
              mass=p.mass * 0.8, **GRIP)
-    add_geom(body, f"{prefix}nozzle", CYLINDER, (0.004, p.nl / 2), (p.hl + p.nl / 2, 0, 0.7 * p.ht), (0.6, 0.6, 0.62, 1),
+    add_geom(body, f"{prefix}nozzle", CYLINDER, (0.004, p.nl / 2), (p.hl + p.nl / 2, 0, 0.7 * p.ht), (0.6, 0.6, 0.6, 1),
              quat=_ALONG_X, mass=p.mass * 0.2)
 
 
@@ -471,8 +519,9 @@ def build_candle(body, prefix: str, p: Candle) -> None:
 
 
 @dataclass(frozen=True)
-class Card:
-    """A card standing on its long edge: lx along x, t thick (y), lz tall; origin under its centre."""
+class Card(Held):
+    """Working frame: the card standing on its long edge, the edge's centre at the origin, lx along
+    x, t thick (y), lz tall, held by its top edge. At rest it lies flat, centred over the origin."""
 
     lx: float
     t: float
@@ -482,22 +531,23 @@ class Card:
 
     @property
     def height(self) -> float:
-        return self.lz
+        return self.t
 
     @property
     def footprint_radius(self) -> float:
-        return self.lx / 2 + 0.005
+        return float(np.hypot(self.lx, self.lz)) / 2 + 0.005
 
     @property
-    def grasp_pose(self) -> np.ndarray:
-        return _topdown((0.0, 0.0, self.lz - 0.008), np.pi / 2)
+    def work(self) -> np.ndarray:
+        return _pose(np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]), (0.0, self.lz / 2, self.t / 2))
 
     @property
-    def grasp_width(self) -> float:
-        return self.t
+    def work_grasp(self) -> np.ndarray:
+        return topdown((0.0, 0.0, self.lz - 0.008), np.pi / 2)
 
 
 def build_card(body, prefix: str, p: Card) -> None:
+    body = _work_body(body, prefix, p.work)
     add_geom(body, f"{prefix}card", BOX, (p.lx / 2, p.t / 2, p.lz / 2), (0, 0, p.lz / 2), p.rgba, mass=p.mass, **GRIP)
 
 
@@ -523,7 +573,8 @@ def build_reader(body, prefix: str, p: CardReader) -> None:
     h = p.height - p.slot_floor
     w = (p.hx - p.slot_half) / 2
     for k, s in enumerate((1, -1)):
-        add_geom(body, f"{prefix}side{k}", BOX, (w, p.ly / 2, h / 2), (s * (p.slot_half + w), 0, p.slot_floor + h / 2), p.rgba)
+        add_geom(body, f"{prefix}side{k}", BOX, (w, p.ly / 2, h / 2), (s * (p.slot_half + w), 0, p.slot_floor + h / 2),
+                 p.rgba)
 
 
 def _mk(cls, **ranges):
@@ -535,13 +586,16 @@ def _mk(cls, **ranges):
 
 _REMOVE = {   # remove fixtures: (base, item, (clearance, wall, depth), item ranges, item density)
     "toaster": ("slot", "box", (0.006, 0.03, 0.085), dict(ix=(0.09, 0.11), iy=(0.012, 0.016), iz=(0.115, 0.125)), 250),
-    "knife_block": ("slot", "box", (0.004, 0.03, 0.13), dict(ix=(0.02, 0.028), iy=(0.012, 0.016), iz=(0.17, 0.19)), 900),
-    "card_holder": ("slot", "box", (0.003, 0.02, 0.04), dict(ix=(0.085, 0.086), iy=(0.004, 0.006), iz=(0.075, 0.08)), 1200),
-    "pen_stand": ("hole", "rod", (0.005, 0.02, 0.07), dict(ix=(0.005, 0.006), iy=(0.0, 0.0), iz=(0.11, 0.13)), 1100),
+    "knife_block": ("slot", "box", (0.004, 0.03, 0.13), dict(ix=(0.02, 0.028), iy=(0.012, 0.016),
+                                                                   iz=(0.17, 0.19)), 900),
+    "card_holder": ("slot", "box", (0.003, 0.02, 0.04), dict(ix=(0.08, 0.09), iy=(0.004, 0.006),
+                                                                   iz=(0.075, 0.08)), 1200),
+    "pen_stand": ("hole", "rod", (0.005, 0.02, 0.07), dict(ix=(0.005, 0.0075), iy=(0.0, 0.0), iz=(0.11, 0.13)), 1100),
     "test_tube_rack": ("hole", "rod", (0.004, 0.02, 0.06), dict(ix=(0.008, 0.01), iy=(0.0, 0.0), iz=(0.1, 0.12)), 1200),
-    "battery_charger": ("slot", "rod", (0.003, 0.02, 0.03), dict(ix=(0.007, 0.0085), iy=(0.0, 0.0), iz=(0.065, 0.07)), 2500),
+    "battery_charger": ("slot", "rod", (0.003, 0.02, 0.03), dict(ix=(0.007, 0.0085), iy=0.0,
+                                                                       iz=(0.065, 0.07)), 2500),
     "bud_vase": ("hole", "rod", (0.01, 0.025, 0.1), dict(ix=(0.008, 0.012), iy=(0.0, 0.0), iz=(0.15, 0.17)), 700),
-    "toy_bin": ("bin", "box", (0.09, 0.01, 0.08), dict(ix=(0.04, 0.05), iy=(0.04, 0.05), iz=(0.04, 0.05)), 600),
+    "toy_bin": ("bin", "box", (0.12, 0.01, 0.08), dict(ix=(0.04, 0.05), iy=(0.04, 0.05), iz=(0.04, 0.05)), 600),
 }
 _REMOVE_ITEM = {"toaster": "toast", "knife_block": "knife", "card_holder": "card", "pen_stand": "pen",
                 "test_tube_rack": "test tube", "battery_charger": "battery", "bud_vase": "flower",
@@ -558,10 +612,9 @@ def _push(item, path, sizes, density, friction, handle=0.0):
 _FIX, _W = dict(free=False, faces_robot=True), dict(free=False)
 CATEGORIES: dict[str, Category] = {c.name: c for c in (
     Category("hook_rack", sample_rack, build_rack, **_FIX),
-    Category("ring", _mk(Ring, R=(0.025, 0.032), r=(0.003, 0.0045), tw=(0.02, 0.03), tt=(0.008, 0.012), th=(0.035, 0.04)),
-             build_ring, tags=frozenset({"graspable"})),
-    Category("key_ring", _mk(Ring, R=(0.022, 0.026), r=(0.0025, 0.003), tw=(0.025, 0.035), tt=(0.006, 0.008),
-                             th=(0.035, 0.04), mass=0.015), build_ring, tags=frozenset({"graspable"})),
+    Category("ring", _mk(Ring, R=(0.025, 0.032), r=(0.003, 0.0045), tw=(0.02, 0.03), th=(0.035, 0.04)), build_ring),
+    Category("key_ring", _mk(Ring, R=(0.022, 0.026), r=(0.0025, 0.003), tw=(0.025, 0.035), th=(0.035, 0.04),
+                             mass=0.015), build_ring),
     Category("lying_bottle", _lying((0.03, 0.036), (0.15, 0.19), (0.03, 0.05), 150), build_lying,
              faces_robot=True, tags=frozenset({"graspable"})),
     Category("lying_can", _lying((0.026, 0.034), (0.1, 0.125), None, 300), build_lying, faces_robot=True,
@@ -574,17 +627,16 @@ CATEGORIES: dict[str, Category] = {c.name: c for c in (
              build_lighter, tags=frozenset({"graspable"})),
     Category("pillar_candle", _mk(Candle, radius=(0.025, 0.04), body_h=(0.06, 0.12), cup=False), build_candle),
     Category("jar_candle", _mk(Candle, radius=(0.035, 0.045), body_h=(0.07, 0.1), cup=True), build_candle),
-    Category("card", _mk(Card, lx=(0.0856, 0.0856), t=(0.0015, 0.002), lz=0.054), build_card,
-             tags=frozenset({"graspable"})),
+    Category("card", _mk(Card, lx=(0.075, 0.095), t=(0.0015, 0.002), lz=(0.05, 0.056)), build_card),
     Category("card_reader", _mk(CardReader, ly=(0.09, 0.12), hx=(0.03, 0.04), height=(0.05, 0.06),
-                                slot_half=(0.0035, 0.0045), slot_floor=(0.015, 0.02)), build_reader, **_FIX),
+                                slot_half=(0.0045, 0.0055), slot_floor=(0.015, 0.02)), build_reader, **_FIX),
     Category("box", _push("box", -0.125, dict(ix=(0.05, 0.07), iy=(0.05, 0.07), iz=(0.05, 0.08)), 300, 0.5),
              build_rider, **_FIX),
     Category("shoebox", _push("box", -0.125, dict(ix=(0.09, 0.12), iy=(0.16, 0.2), iz=(0.08, 0.1)), 150, 0.5),
              build_rider, **_FIX),
     Category("serving_tray", _push("box", 0.14, dict(ix=(0.14, 0.18), iy=(0.2, 0.26), iz=(0.02, 0.03)), 350, 0.5,
                                    handle=0.005), build_rider, **_FIX),
-    Category("crate", _push("box", 0.14, dict(ix=(0.1, 0.14), iy=(0.14, 0.18), iz=(0.06, 0.09)), 150, 0.5,
+    Category("crate", _push("box", 0.14, dict(ix=(0.1, 0.14), iy=(0.14, 0.18), iz=(0.04, 0.06)), 200, 0.4,
                             handle=0.006), build_rider, **_FIX),
     *(Category(name, _holder(b, i, outer, sizes, dens), build_rider, **_FIX)
       for name, (b, i, outer, sizes, dens) in _REMOVE.items()),
