@@ -73,3 +73,11 @@ def test_presets_and_overrides():
     assert config.skill_names() == ("press button",) and config.instance_indices() == tuple(range(5))
     with pytest.raises(UnknownTask, match="quick"):
         suite_config("quik")
+
+
+def test_bench_presets_take_a_run_name_and_overrides():
+    from mt3.eval.runner import preset
+
+    config = preset("quick", name="my-run", seed=2)
+    assert config.name == "my-run" and config.seed == 2 and config.rollouts == 2
+    assert config.suite_config().skill_names() == suite_config("quick").skill_names()

@@ -122,10 +122,10 @@ SUITES: dict[str, dict[str, Any]] = {
 }
 
 
-def preset_fields(name: str, **overrides: Any) -> dict[str, Any]:
+def preset_fields(preset: str, /, **overrides: Any) -> dict[str, Any]:
     """A suite preset's fields with every non-None override applied; explicit `skills` replace
     its `per_macro` selection and an explicit `n_instances` its `indices`."""
-    fields = dict(lookup(SUITES, name, "suite preset"))
+    fields = dict(lookup(SUITES, preset, "suite preset"))
     given = {k: v for k, v in overrides.items() if v is not None}
     if "skills" in given:
         fields.pop("per_macro", None)
