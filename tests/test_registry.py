@@ -78,6 +78,6 @@ def test_presets_and_overrides():
 def test_bench_presets_take_a_run_name_and_overrides():
     from mt3.eval.runner import preset
 
-    config = preset("quick", name="my-run", seed=2)
+    config = preset("quick", name="my-run", seed=2, rollouts=None, n_instances=None)   # as the CLI passes them
     assert config.name == "my-run" and config.seed == 2 and config.rollouts == 2
     assert config.suite_config().skill_names() == suite_config("quick").skill_names()

@@ -96,7 +96,8 @@ def preset(suite: str, **overrides: Any) -> BenchConfig:
 
     if suite not in PRESETS:
         raise ConfigError(f"unknown suite preset {suite!r}; choose from {', '.join(PRESETS)}")
-    return BenchConfig(**preset_fields(suite, **{**PRESETS[suite], "name": suite, **overrides}))
+    given = {k: v for k, v in overrides.items() if v is not None}
+    return BenchConfig(**preset_fields(suite, **{**PRESETS[suite], "name": suite, **given}))
 
 
 ProgressFn = Callable[[str, int], Any]  # (phase description, total) -> context manager with .advance()
