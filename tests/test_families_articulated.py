@@ -63,7 +63,7 @@ def test_the_registry_has_the_issue_s_skill_counts():
     macros = [SKILLS[n].macro for n in OURS]
     opens = [n for n, s in SKILLS.items() if s.macro == "open"]
     closes = [n for n, s in SKILLS.items() if s.macro == "close"]
-    assert len(opens) >= 3 and len(closes) >= 3   # short of the issue's 5 each: see the families' docs
+    assert len(opens) >= 5 and len(closes) >= 5
     assert macros.count("turn on") >= 3 and macros.count("turn off") >= 2
     assert {"twist", "zip", "unzip"} <= set(macros)
 

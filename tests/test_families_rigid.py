@@ -1,5 +1,5 @@
 """The rigid macro families (stack, place next to, hang, push, pull, reorient, remove, shake,
-sharpen, light): each predicate passes its scripted demonstration and fails a scripted
+sharpen, light, swipe): each predicate passes its scripted demonstration and fails a scripted
 near-miss -- the same rollout with one thing wrong (3 cm short, not released, 2 cm from the
 wick, stopped half way, ...). Rollouts run without rendering, one scene each."""
 from __future__ import annotations
@@ -19,7 +19,7 @@ from mt3.tasks.registry import SKILLS
 from mt3.tasks.suite import SuiteConfig, TaskSuite
 
 MACROS = {"stack": 3, "hang": 2, "push": 2, "pull": 2, "reorient": 1, "remove": 8, "shake": 1,
-          "sharpen": 1, "light": 1}
+          "sharpen": 1, "light": 1, "swipe": 1}
 
 
 def rollout(name: str, edit=None, params=None, scene: int = 0):
@@ -142,3 +142,13 @@ def test_light_needs_the_tip_at_the_wick_for_a_second():
     assert not rollout("light pillar candle with lighter", lambda k, p, s: moved(k, 0, (0.0, 0.02, 0.0)))[1]   # 2 cm off
     assert not rollout("light pillar candle with lighter",
                        lambda k, p, s: k[:2] + [dataclasses.replace(k[2], wait=0.2)] + k[3:])[1]    # too brief
+
+
+def test_swipe_needs_the_card_through_the_slot_from_end_to_end():
+    assert rollout("swipe card through card reader")[1]
+
+    def half_way(keys, p, card):   # slide only until the card's centre is over the reader's middle
+        return moved(keys, 2, (0.0, -((p.ly + card.lx) / 2 + 0.015), 0.0))
+
+    assert not rollout("swipe card through card reader", half_way)[1]
+    assert not rollout("swipe card through card reader", lambda k, p, s: moved(k, 0, (0.0, 0.0, 0.013)))[1]  # 4 mm above

@@ -192,7 +192,8 @@ class Task:
 
     def make_scene(self, rng: np.random.Generator) -> list[SceneObject]:
         """Target at a random pose, the secondary parked (moved into the gripper by make_episode),
-        and 5-20 distractors that overlap neither the target's footprint nor each other."""
+        and 5-20 distractors that overlap neither the target's footprint nor each other (beyond the
+        minimum count, as many as fit around a large target)."""
         T = self.sample_target_pose(rng)
         cat = CATEGORIES[self.instance.category]
         objects = [SceneObject(self.target, self.instance.builder(), T, free=cat.free, category=cat.name)]
@@ -206,7 +207,12 @@ class Task:
         lo, hi = np.array(CLUTTER_XY_LO), np.array(CLUTTER_XY_HI)
         kin = self._same_category_count(n, rng)
         for k in range(n):
-            inst, xy = self._place_distractor(k, rng, circles, lo, hi, same=k < kin)
+            try:
+                inst, xy = self._place_distractor(k, rng, circles, lo, hi, same=k < kin)
+            except SimError:
+                if k < self.distractors[0]:
+                    raise
+                break  # the table is full: a large target keeps the distractors that fit
             circles.append((xy, inst.footprint_radius))
             objects.append(SceneObject(f"distractor_{k}", inst.builder(),
                                        se3.make_4dof(xy[0], xy[1], TABLE_HEIGHT, rng.uniform(-np.pi, np.pi)),

@@ -7,8 +7,9 @@ down along the arc (`push_along`) and press it onto the box.
 
 Joint `{label}/hinge` (rad): 0 closed, range[1] fully open. Levels are fractions of the range unless
 a micro skill's params give degrees (`done_deg=70` for doors; see `articulated.level`):
-open: start 0, the demo carries the handle to 0.9, success at >= 0.6 (no lid row: past ~55 deg the
-pinch faces the robot from behind the box and the arm cannot follow); close: the panel starts at 0.8,
+open: start 0, the demo carries the handle to 0.9, success at >= 0.6 (a lid's row stops at 55 deg and
+succeeds at 45 deg: past ~55 deg the pinch faces the robot from behind the box and the arm cannot
+follow); close: the panel starts at 0.8,
 the demo carries it to 0.02, success at <= 0.1. Success reads the hinge only.
 
 Panel frame (object frame, closed panel, `mt3.sim.objects.hinged`): e_n = `handle_normal` (outward),

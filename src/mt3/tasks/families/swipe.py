@@ -3,7 +3,7 @@
 Reader frame: a slot of half width `slot_half` along y, `ly` long, open at both ends, from the
 top (`height`) down to `slot_floor`. Card working frame (`work`): bottom edge centre at the origin,
 its long side (`lx`) along x, thickness along y, standing. The demonstration turns the card's long side along the slot,
-lowers its bottom edge 12 mm into the slot line beyond the -y end, slides it along +y until it is
+lowers its bottom edge 9 mm into the slot line beyond the -y end, slides it along +y until it is
 clear of the +y end and lifts it. A monitor follows the card in the reader frame: while its bottom
 edge is below the top over the reader's footprint it is "in the slot"; a pass counts if, within
 one such stay, the card's centre went from beyond one end (|y| >= ly/2) to beyond the other and
@@ -17,7 +17,7 @@ from mt3.geometry import se3, so3
 from mt3.tasks.families.common import Monitor, carry, rel
 from mt3.tasks.family import FAST, SLOW, Family, SkillContext
 
-DEPTH = 0.012   # m of card below the reader's top during the demonstration
+DEPTH = 0.009   # m of card below the reader's top during the demonstration
 
 
 class SlotPass(Monitor):
