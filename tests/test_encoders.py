@@ -75,3 +75,24 @@ def test_config_names_the_embedding_space():
         VoxelOccupancyConfig(lo=(1, 0, 0), hi=(0, 1, 1))
     with pytest.raises(ConfigError):
         VoxelOccupancyConfig(shape=(0, 4, 4))
+
+
+def test_voxel_config_from_numpy_scalars_serialises_and_bad_fields_are_config_errors():
+    import json
+    from dataclasses import asdict
+
+    import pytest
+
+    from mt3.errors import ConfigError
+    from mt3.perception.encoders import VoxelOccupancyConfig, VoxelOccupancyEncoder
+
+    lo = np.array([0.1, -0.5, -0.2])
+    config = VoxelOccupancyConfig(lo=lo, hi=lo + np.float32(0.8), shape=np.array([8, 8, 4]),
+                                  sigma_cells=np.float64(1.0), shape_cells=np.int64(8))
+    assert json.loads(json.dumps(asdict(config)))["shape"] == [8, 8, 4]
+    enc = VoxelOccupancyEncoder(config)
+    assert enc.name.startswith("voxel-occupancy-v2-")
+    pts = np.random.default_rng(0).uniform(lo + 0.1, lo + 0.3, (200, 3)).astype(np.float32)
+    assert np.isclose(np.linalg.norm(enc.encode(pts)), 1.0, atol=1e-5)
+    with pytest.raises(ConfigError, match="numbers"):
+        VoxelOccupancyConfig(lo=("a", 0, 0))

@@ -193,3 +193,33 @@ def test_train_pose_runs_on_views_with_symmetry_orders(tmp_path):
     names = {r["name"] for r in csv.DictReader(open(tmp_path / "run" / "log.csv"))}
     assert {"yaw_kl", "yaw_ce", "translation", "val/yaw_err_deg_median"} <= names
     assert PoseRegressor.from_pretrained(result.path).metadata["steps"] == 4
+
+
+def test_learned_estimator_falls_back_to_registration_when_its_proposals_fail():
+    """Proposals 90 deg off (as from a regressor that never saw this viewpoint) fail the overlap check;
+    the fallback search answers instead, and without it the estimator refuses."""
+    import pytest
+
+    from mt3.errors import RegistrationFailed
+    from mt3.perception.learned import LearnedPoseConfig, LearnedPoseEstimator
+
+    class OffBy90(LearnedPoseEstimator):
+        def regress(self, points_demo_world, points_live_world, k=None):
+            c = points_demo_world.mean(0).astype(np.float64)
+            init = np.eye(4)
+            init[:3, :3] = rotz(2.2 + math.pi / 2)
+            init[:3, 3] = points_live_world.mean(0) - init[:3, :3] @ c
+            return init[None]
+
+    rng = np.random.default_rng(5)
+    demo = (l_shape(rng, 3000) + [0.55, 0.05, -0.1]).astype(np.float32)
+    T = np.eye(4)
+    T[:3, :3] = rotz(2.2)
+    T[:3, 3] = [0.6, -0.1, -0.1] - rotz(2.2) @ [0.55, 0.05, -0.1]
+    live = (demo @ T[:3, :3].T + T[:3, 3]).astype(np.float32)
+    model = PoseRegressor(PoseRegressorConfig(**TINY))
+    result = OffBy90(model).estimate(demo, live)
+    assert result.source == "registration" and result.fitness > 0.9
+    assert np.abs(result.T_delta[:3, 3] - T[:3, 3]).max() < 5e-3
+    with pytest.raises(RegistrationFailed):
+        OffBy90(model, LearnedPoseConfig(fallback=False)).estimate(demo, live)

@@ -54,6 +54,14 @@ class VoxelOccupancyConfig:
     shape_weight: float = 0.8
 
     def __post_init__(self) -> None:
+        try:  # numpy scalars and arrays become plain numbers, so the config serialises to JSON
+            for name, cast in (("lo", float), ("hi", float), ("shape", int)):
+                object.__setattr__(self, name, tuple(cast(v) for v in np.asarray(getattr(self, name)).ravel()))
+            for name in ("sigma_cells", "shape_half_extent", "shape_sigma_cells", "shape_weight"):
+                object.__setattr__(self, name, float(getattr(self, name)))
+            object.__setattr__(self, "shape_cells", int(self.shape_cells))
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"VoxelOccupancyConfig fields must be numbers: {exc}") from exc
         lo, hi = np.asarray(self.lo, float), np.asarray(self.hi, float)
         if lo.shape != (3,) or hi.shape != (3,) or not np.all(hi > lo):
             raise ConfigError(f"encoder box needs lo < hi, both (3,), got lo={self.lo} hi={self.hi}")

@@ -13,12 +13,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from mt3.errors import ConfigError
+from mt3.errors import ConfigError, RegistrationFailed
 from mt3.geometry import pointcloud, registration, se3, symmetry
 from mt3.perception.encoders import ENCODERS
 from mt3.perception.models.occupancy import OccupancyEncoder
 from mt3.perception.models.pose_regressor import PoseRegressor
-from mt3.perception.pose import PoseEstimate, RegistrationConfig, confident_overlap, registration_inputs
+from mt3.perception.pose import (PoseEstimate, RegistrationConfig, RegistrationPoseEstimator, confident_overlap,
+                                 registration_inputs)
 
 ASSETS = Path(__file__).resolve().parent.parent / "assets"
 DEFAULT_ENCODER_PATH = ASSETS / "geometry_encoder.pt"
@@ -73,11 +74,15 @@ class LearnedPoseConfig:
     GICP may turn a hypothesis by at most ``max_yaw_correction_deg`` (about one yaw bin), otherwise it
     slid along a symmetric or flat face and the regressor's own pose is kept. GICP settings, voxel size
     and confidence thresholds come from ``registration`` (as the registration baseline's, so both
-    refuse on the same evidence)."""
+    refuse on the same evidence). ``fallback``: when the best refined hypothesis fails those
+    thresholds, the registration search (``RegistrationPoseEstimator`` with the same config) runs on
+    the same clouds and the better-overlapping answer is checked, so the estimator refuses no more
+    often than registration alone (the regressor has seen few viewpoints)."""
 
     n_hypotheses: int = 2
     max_yaw_correction_deg: float = 10.0
     registration: RegistrationConfig = field(default_factory=RegistrationConfig)
+    fallback: bool = True
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -125,7 +130,8 @@ class LearnedPoseEstimator:
     def estimate(self, points_demo_world: np.ndarray, points_live_world: np.ndarray,
                  rotation_center: np.ndarray | None = None) -> PoseEstimate:
         """T_delta with points_live ~= apply(T_delta, points_demo); raises RegistrationFailed when the
-        best hypothesis' symmetric overlap is below the registration thresholds."""
+        best hypothesis' symmetric overlap (and, with ``fallback``, the registration search's) is below
+        the registration thresholds. The estimate's ``source`` says which one answered."""
         rc = self.config.registration
         t0 = time.perf_counter()
         center, src, tgt = registration_inputs(points_demo_world, points_live_world, rotation_center, rc.voxel_size)
@@ -136,9 +142,19 @@ class LearnedPoseEstimator:
             fit, rmse = registration.symmetric_overlap(src, tgt, T, rc.fitness_distance)
             if best is None or (fit, -rmse) > (best[0], -best[1]):
                 best = (fit, rmse, T)
-        T_delta = best[2]  # type: ignore[index]
+        fit, rmse, T_delta = best  # type: ignore[misc]
+        fell_back = False
+        if self.config.fallback and (fit < rc.min_fitness or rmse > rc.max_inlier_rmse):
+            try:
+                alt = RegistrationPoseEstimator(rc).estimate(points_demo_world, points_live_world, rotation_center)
+            except RegistrationFailed:
+                alt = None
+            if alt is not None:
+                alt_fit, alt_rmse = registration.symmetric_overlap(src, tgt, alt.T_delta, rc.fitness_distance)
+                if (alt_fit, -alt_rmse) > (fit, -rmse):
+                    T_delta, fell_back = alt.T_delta, True
         fitness, rmse = confident_overlap(src, tgt, T_delta, rc)
-        return PoseEstimate(T_delta, fitness, rmse, time.perf_counter() - t0)
+        return PoseEstimate(T_delta, fitness, rmse, time.perf_counter() - t0, "registration" if fell_back else "learned")
 
 
 ENCODERS[NAME] = LearnedGeometryEncoder

@@ -26,12 +26,14 @@ from mt3.geometry import pointcloud, registration, se3, so3
 
 @dataclass(frozen=True)
 class PoseEstimate:
-    """T_delta (4, 4) float64 world-frame transform demo object -> live object, with its confidence."""
+    """T_delta (4, 4) float64 world-frame transform demo object -> live object, with its confidence
+    and the `source` of the answer ("registration" search or "learned" regressor)."""
 
     T_delta: np.ndarray
     fitness: float
     inlier_rmse: float
     time_s: float
+    source: str = "registration"
 
 
 @runtime_checkable

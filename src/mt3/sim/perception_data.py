@@ -1,8 +1,13 @@
-"""Training data for the learned perception models, rendered with MuJoCo from the head camera.
+"""Training data for the learned perception models, rendered with MuJoCo.
 
-Each *view* is one object (procedural instance or robosuite mesh object) placed at a random task-space
-pose (yaw in [-pi, pi)), rendered as a partial single-view cloud with segmentation and depth noise,
-plus labelled query points for the occupancy of the FULL object (world frame). Pairs of views of the
+Objects come from the clean seed stream (instances at seeds >= `TRAINING_SEED`, which no benchmark
+suite uses) of every category of the object library, plus robosuite's mesh objects. Each *view* is
+one object placed at a random task-space pose (yaw in [-pi, pi)), rendered as a partial single-view
+cloud with segmentation and depth noise, plus labelled query points for the occupancy of the FULL
+object (world frame). With `randomization` (the default) every object gets its own camera (distance,
+elevation, azimuth, FOV, resolution) and world frame (robot base anywhere, table height), and each
+view one of several depth- and mask-noise models (`mt3.sim.randomization`); without it, the home
+scene's head camera renders every view. Pairs of views of the
 same object give relative 4-DoF targets: T_delta = T_world_obj_live @ inv(T_world_obj_demo); each object's
 yaw-symmetry order (``mt3.geometry.symmetry``, measured on its surface) says which other T_delta are as right.
 Splits: "train" (seen instances of training categories), "val_instance" (unseen instances of
@@ -26,7 +31,10 @@ from mt3.errors import ConfigError, SimError
 from mt3.geometry import pointcloud
 from mt3.geometry.symmetry import yaw_symmetry_order
 from mt3.sim import assets, objects
+from mt3.geometry import se3
 from mt3.sim.camera import CameraConfig, CameraRenderer, DepthNoise, mujoco_camera_quat_wxyz
+from mt3.sim.objects.base import TRAINING_SEED
+from mt3.sim.randomization import DomainRandomization, noisy_depth, noisy_mask, sample_camera, sample_world_offset
 from mt3.sim.scene import TABLE_HEIGHT, TASK_SPACE_XY_HI, TASK_SPACE_XY_LO
 
 SPLITS = ("train", "val_instance", "val_category")
@@ -45,9 +53,9 @@ class ObjectSource:
 
 
 def procedural_sources(n_per_category: int, seed: int = 0, categories: tuple[str, ...] | None = None) -> list[ObjectSource]:
-    """The first ``n_per_category`` procedural instances of each category (``mt3.sim.objects``)."""
+    """The first ``n_per_category`` instances at ``seed`` of each category (default: the six core ones)."""
     out = []
-    for cat in categories or tuple(objects.CORE):   # the shipped models were trained on these
+    for cat in categories or tuple(objects.CORE):
         for inst in objects.make_instances(cat, n_per_category, seed=seed):
             build = inst.builder()
             out.append(ObjectSource(inst.id, cat, inst.split, lambda spec, body, prefix, b=build: b(body, prefix)))
@@ -94,17 +102,24 @@ def _build_mjcf_object(spec: mujoco.MjSpec, body: mujoco.MjsBody, prefix: str, p
 
 @dataclass
 class PerceptionDataConfig:
-    """What to render. ``val_categories`` are held out of training; image size is reduced for speed."""
+    """What to render. Objects: the first ``n_per_category`` instances at ``instance_seed`` (>=
+    TRAINING_SEED) of ``categories`` (None: every category of the library). ``val_categories`` are
+    held out of training. ``seed`` draws the views. ``randomization``: per-object camera and world
+    frame and per-view noise models (None: the home head camera at width x height, D415-like depth
+    noise, ``mask_noise_px`` erosion/dilation and ``pixel_dropout``)."""
 
-    n_per_category: int = 10
+    n_per_category: int = 5
     views_per_object: int = 16
     n_points: int = 1024
     n_queries: int = 1024
     width: int = 320
     height: int = 240
     use_robosuite: bool = True
-    val_categories: tuple[str, ...] = ("button",)
-    seed: int = 0
+    val_categories: tuple[str, ...] = ("button", "kettle", "shoe", "colander", "toggle_switch")
+    seed: int = TRAINING_SEED
+    instance_seed: int = TRAINING_SEED
+    categories: tuple[str, ...] | None = None
+    randomization: DomainRandomization | None = field(default_factory=DomainRandomization)
     mask_noise_px: int = 2
     pixel_dropout: float = 0.05
     min_points: int = 64
@@ -112,6 +127,10 @@ class PerceptionDataConfig:
 
     def __post_init__(self) -> None:
         self.val_categories = tuple(self.val_categories)
+        self.categories = None if self.categories is None else tuple(self.categories)
+        if self.instance_seed < TRAINING_SEED:
+            raise ConfigError(f"training objects come from instance seeds >= {TRAINING_SEED} (the clean stream; "
+                              f"benchmark suites use seeds below it), got instance_seed={self.instance_seed}")
         if self.n_per_category < 1 or self.views_per_object < 2:
             raise ConfigError("PerceptionDataConfig: n_per_category >= 1 and views_per_object >= 2 needed")
         if self.n_points < 16 or self.n_queries < 16:
@@ -180,7 +199,9 @@ def object_split(source: ObjectSource, val_categories: tuple[str, ...]) -> str:
 
 
 def default_sources(config: PerceptionDataConfig) -> list[ObjectSource]:
-    out = procedural_sources(config.n_per_category, seed=config.seed)
+    """The training objects of ``config``: the clean stream's instances, plus robosuite's meshes."""
+    out = procedural_sources(config.n_per_category, seed=config.instance_seed,
+                             categories=config.categories or tuple(objects.CATEGORIES))
     return out + (robosuite_sources() if config.use_robosuite else [])
 
 
@@ -190,12 +211,11 @@ def generate(config: PerceptionDataConfig, sources: list[ObjectSource] | None = 
     sources = default_sources(config) if sources is None else sources
     if not sources:
         raise ConfigError("no object sources to render")
-    camera = config_camera(config)
     cols: dict[str, list] = {k: [] for k in ("points", "queries", "occ", "T", "idx")}
     orders = []
     for i, src in enumerate(sources):
         rng = np.random.default_rng([config.seed, i])
-        scene = _ObjectScene(src, camera)
+        scene = open_scene(src, config, rng)
         try:
             orders.append(scene.symmetry_order(config.symmetry_tolerance_m))
             for _ in range(config.views_per_object):
@@ -230,12 +250,34 @@ def load_or_generate(config: PerceptionDataConfig, cache_dir: str | Path,
     return data
 
 
-class _ObjectScene:
-    """One object on a table top with the head camera; renders views and labels occupancy."""
+def open_scene(source: ObjectSource, config: PerceptionDataConfig, rng: np.random.Generator) -> "_ObjectScene":
+    """The object's scene: the home head camera, or (with ``config.randomization``) a random world
+    offset and a random camera that sees the object (up to 8 cameras are drawn)."""
+    dr = config.randomization
+    if dr is None:
+        return _ObjectScene(source, config_camera(config))
+    T_world_scene = sample_world_offset(dr, rng)
+    centre = np.array([*(np.add(TASK_SPACE_XY_LO, TASK_SPACE_XY_HI) / 2), TABLE_HEIGHT])
+    for _ in range(8):
+        scene = _ObjectScene(source, sample_camera(dr, centre, rng), T_world_scene)
+        try:
+            scene.render_random(config, rng)
+            return scene
+        except SimError:
+            scene.close()
+    raise SimError(f"object {source.id}: none of 8 random cameras sees it; widen DomainRandomization")
 
-    def __init__(self, source: ObjectSource, camera: CameraConfig):
+
+class _ObjectScene:
+    """One object on a table top with a camera; renders views and labels occupancy. The scene is
+    built in its own frame; ``T_world_scene`` reports clouds and poses in the world frame."""
+
+    def __init__(self, source: ObjectSource, camera: CameraConfig, T_world_scene: np.ndarray | None = None):
+        self.T_world_scene = np.eye(4) if T_world_scene is None else np.asarray(T_world_scene, float)
         spec = mujoco.MjSpec()
         spec.visual.map.znear = 0.01
+        spec.visual.global_.offwidth = max(640, camera.width)
+        spec.visual.global_.offheight = max(480, camera.height)
         spec.stat.extent = 2.0
         w = spec.worldbody
         w.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.6, 0.8, 0.02],
@@ -257,11 +299,23 @@ class _ObjectScene:
         self.hulls = {int(g): _mesh_hull(self.model, g) for g in self.geoms
                       if self.model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH}
         mujoco.mj_forward(self.model, self.data)
-        self.z_lift = TABLE_HEIGHT - self.world_aabb()[0][2]  # put the lowest point on the table
-        self.radius = float(np.max(np.abs(self.world_aabb()[:, :2])))
+        self.z_lift = TABLE_HEIGHT - self.scene_aabb()[0][2]  # put the lowest point on the table
+        self.radius = float(np.max(np.abs(self.scene_aabb()[:, :2])))
         self.renderer = CameraRenderer(self.model, "cam", camera.width, camera.height)
-        self.K, self.T_world_cam = camera.K(), camera.T_world_cam()
+        self.K, self.T_scene_cam = camera.K(), camera.T_world_cam()
         self.noise = DepthNoise()
+        # where the object may stand: the task space, within the camera's view around its target
+        r = min(self.radius, 0.15)
+        lo, hi = np.array(TASK_SPACE_XY_LO) + r, np.array(TASK_SPACE_XY_HI) - r
+        target = np.asarray(camera.target_world, float)
+        half = 0.6 * np.linalg.norm(target - camera.position_world) * np.tan(np.radians(
+            min(camera.hfov_deg, camera.fovy_deg)) / 2)
+        self.place_lo = np.minimum(np.maximum(lo, target[:2] - half), hi)
+        self.place_hi = np.maximum(np.minimum(hi, target[:2] + half), self.place_lo)
+
+    def to_world(self, points_scene: np.ndarray) -> np.ndarray:
+        """(N, 3) scene-frame points in the world frame (float32)."""
+        return se3.apply(self.T_world_scene, points_scene.astype(np.float64)).astype(np.float32)
 
     def close(self) -> None:
         self.renderer.close()
@@ -273,7 +327,7 @@ class _ObjectScene:
         self.model.body_quat[self.body] = q
         mujoco.mj_forward(self.model, self.data)
 
-    def world_aabb(self) -> np.ndarray:
+    def scene_aabb(self) -> np.ndarray:
         """(2, 3) lo/hi corners of the object's geoms in the world frame at the current pose."""
         corners = []
         signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
@@ -297,7 +351,7 @@ class _ObjectScene:
         """Dense sample (N, 3) of the object's surface in its own frame: the boundary cells of a
         ``spacing_m`` occupancy grid (meshes by their convex hull)."""
         self.set_pose(np.eye(4))
-        box = self.world_aabb()
+        box = self.scene_aabb()
         axes = [np.arange(lo - spacing_m, hi + 2 * spacing_m, spacing_m) for lo, hi in zip(box[0], box[1])]
         grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1)
         inside = self.inside(grid.reshape(-1, 3)).reshape(grid.shape[:3])
@@ -308,46 +362,52 @@ class _ObjectScene:
         return yaw_symmetry_order(self.surface_obj(), tolerance_m)
 
     def random_pose(self, rng: np.random.Generator, yaw: float | None = None) -> np.ndarray:
-        """T_world_obj (4, 4) on the table at a random task-space xy (and random yaw unless given)."""
-        lo = np.array(TASK_SPACE_XY_LO) + min(self.radius, 0.15)
-        hi = np.maximum(np.array(TASK_SPACE_XY_HI) - min(self.radius, 0.15), lo)
+        """T_scene_obj (4, 4) on the table at a random xy the camera sees (random yaw unless given)."""
         yaw = rng.uniform(-np.pi, np.pi) if yaw is None else yaw
         T = np.eye(4)
         T[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
-        T[:3, 3] = [*rng.uniform(lo, hi), self.z_lift]
+        T[:3, 3] = [*rng.uniform(self.place_lo, self.place_hi), self.z_lift]
         return T
 
-    def render(self, T_world_obj: np.ndarray, config: PerceptionDataConfig, rng: np.random.Generator) -> np.ndarray | None:
-        """Noisy segmented partial cloud (N, 3) float32 of the object at T_world_obj, or None when the
-        camera sees fewer than ``config.min_points`` object pixels."""
-        self.set_pose(T_world_obj)
+    def render(self, T_scene_obj: np.ndarray, config: PerceptionDataConfig, rng: np.random.Generator) -> np.ndarray | None:
+        """Noisy segmented partial cloud (N, 3) float32 (scene frame) of the object at T_scene_obj, or
+        None when the camera sees fewer than ``config.min_points`` object pixels."""
+        self.set_pose(T_scene_obj)
         mask = np.isin(self.renderer.geom_ids(self.data), self.geoms)
-        depth = self.noise.apply(self.renderer.depth(self.data), rng)
-        mask = _noisy_mask(mask, config, rng) & (depth > 0)
+        depth = self.renderer.depth(self.data)
+        dr = config.randomization
+        if dr is None:
+            depth = self.noise.apply(depth, rng)
+            mask = _noisy_mask(mask, config, rng) & (depth > 0)
+        else:
+            depth = noisy_depth(depth, dr, rng)
+            mask = noisy_mask(mask, dr, rng, config.min_points) & (depth > 0)
         if mask.sum() < config.min_points:
             return None
-        return pointcloud.depth_to_points_world(depth, self.K, self.T_world_cam, mask)
+        return pointcloud.depth_to_points_world(depth, self.K, self.T_scene_cam, mask)
 
     def render_random(self, config: PerceptionDataConfig, rng: np.random.Generator,
                       yaw: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(cloud (N, 3), T_world_obj) at a random visible pose (fixed ``yaw`` if given)."""
+        """(cloud (N, 3), T_scene_obj), both scene frame, at a random visible pose (fixed ``yaw`` if given)."""
         for _ in range(20):
             T = self.random_pose(rng, yaw)
             pts = self.render(T, config, rng)
             if pts is not None:
                 return pts, T
-        raise SimError("could not place the object where the head camera sees it; check the camera")
+        raise SimError("could not place the object where the camera sees it; check the camera")
 
     def sample_view(self, config: PerceptionDataConfig, rng: np.random.Generator):
-        """One noisy partial view at a random pose: points (P,3), queries (Q,3), occupancy (Q,), T (4,4)."""
+        """One noisy partial view at a random pose, world frame: points (P,3), queries (Q,3),
+        occupancy (Q,), T_world_obj (4,4)."""
         pts, T = self.render_random(config, rng)
         pts = pts[rng.choice(len(pts), config.n_points, replace=len(pts) < config.n_points)]
-        box = self.world_aabb()
+        box = self.scene_aabb()
         n_box = config.n_queries // 2
         q_box = rng.uniform(box[0] - 0.03, box[1] + 0.03, (n_box, 3))
         near = pts[rng.integers(0, len(pts), config.n_queries - n_box)]
         q = np.concatenate([q_box, near + rng.normal(0, 0.008, near.shape)]).astype(np.float32)
-        return pts.astype(np.float32), q, self.inside(q.astype(np.float64)), T
+        occ = self.inside(q.astype(np.float64))
+        return self.to_world(pts), self.to_world(q), occ, self.T_world_scene @ T
 
 
 @dataclass
@@ -367,19 +427,22 @@ class ViewPair:
 
 def generate_pairs(config: PerceptionDataConfig, sources: list[ObjectSource], pairs_per_object: int,
                    max_yaw: float) -> list[ViewPair]:
-    """Evaluation pairs: live yaw = demo yaw + U(-max_yaw, max_yaw), both xy random; deterministic."""
+    """Evaluation pairs: live yaw = demo yaw + U(-max_yaw, max_yaw), both xy random, one camera and
+    world frame per object (``config.randomization``); deterministic."""
     out = []
     for i, src in enumerate(sources):
         rng = np.random.default_rng([config.seed, 7919, i])
-        scene = _ObjectScene(src, config_camera(config))
+        scene = open_scene(src, config, rng)
+        W = scene.T_world_scene
         try:
             order = scene.symmetry_order(config.symmetry_tolerance_m)
             for _ in range(pairs_per_object):
                 demo, T_demo = scene.render_random(config, rng)
                 yaw = np.arctan2(T_demo[1, 0], T_demo[0, 0]) + rng.uniform(-max_yaw, max_yaw)
                 live, T_live = scene.render_random(config, rng, yaw=yaw)
-                out.append(ViewPair(src.id, object_split(src, config.val_categories), demo.astype(np.float32),
-                                    live.astype(np.float32), T_live @ np.linalg.inv(T_demo), T_demo, order))
+                T_delta = W @ T_live @ np.linalg.inv(T_demo) @ np.linalg.inv(W)
+                out.append(ViewPair(src.id, object_split(src, config.val_categories), scene.to_world(demo),
+                                    scene.to_world(live), T_delta, W @ T_demo, order))
         finally:
             scene.close()
     return out

@@ -19,7 +19,7 @@ import numpy as np
 from mt3.errors import ConfigError, SimError
 from mt3.geometry import se3
 from mt3.sim.objects import CATEGORIES, ObjectInstance, make_distractor, make_instance
-from mt3.sim.objects.base import lookup
+from mt3.sim.objects.base import TRAINING_SEED, lookup
 from mt3.sim.scene import TABLE_HEIGHT, TASK_SPACE_XY_HI, TASK_SPACE_XY_LO, SceneObject
 from mt3.tasks.family import MicroSkill, SkillContext
 from mt3.tasks.registry import SKILLS, get_skill
@@ -55,6 +55,9 @@ class SuiteConfig:
     indices: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
+        if not 0 <= int(self.seed) < TRAINING_SEED:
+            raise ConfigError(f"SuiteConfig.seed must be in [0, {TRAINING_SEED}): seeds from {TRAINING_SEED} on "
+                              f"are the perception training stream, got {self.seed}")
         if self.n_instances < 1:
             raise ConfigError(f"SuiteConfig.n_instances must be >= 1, got {self.n_instances}")
         if not 0 <= self.yaw_range_deg <= 180:

@@ -27,6 +27,11 @@ SLIDE = mujoco.mjtJoint.mjJNT_SLIDE
 HINGE = mujoco.mjtJoint.mjJNT_HINGE
 
 
+#: First seed of the perception training stream: learned models train and validate on instances drawn at
+#: seeds >= TRAINING_SEED; benchmark suites must use seeds below it, so no instance is shared.
+TRAINING_SEED = 10_000
+
+
 def instance_seed(category: str, index: int, seed: int = 0) -> list[int]:
     """The seed sequence of one instance: [seed, crc32(category), index]."""
     return [int(seed), zlib.crc32(category.encode()), int(index)]
