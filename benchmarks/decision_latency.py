@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from synthetic_rgbd import Camera, box_object, cylinder_object, make_demo, make_observation  # noqa: E402
+from synthetic_rgbd import SPACE, Camera, box_object, cylinder_object, make_demo, make_observation  # noqa: E402
 
 from mt3.api import default_components  # noqa: E402
 from mt3.data.demo import Demo  # noqa: E402
@@ -82,7 +82,7 @@ def build_store(path: Path, n_demos: int, rng: np.random.Generator, encoder, poo
 
 
 def run(sizes: list[int], n_queries: int, seed: int) -> list[dict]:
-    components = default_components()
+    components = default_components(workspace=SPACE)
     encoder = components["encoder"]
     results = []
     for n in sizes:

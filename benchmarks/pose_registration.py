@@ -24,10 +24,12 @@ from mt3.geometry import pointcloud as pc
 from mt3.geometry import raycast, se3
 from mt3.perception.encoders import VoxelOccupancyEncoder
 from mt3.perception.pose import RegistrationConfig, RegistrationPoseEstimator
+from mt3.robot.workspace import Workspace
 
 H, W = 240, 320
 K = np.array([[300.0, 0.0, 160.0], [0.0, 300.0, 120.0], [0.0, 0.0, 1.0]])
 T_WORLD_CAM = raycast.look_at([0.02, 0.0, 0.8], [0.62, 0.0, -0.1])
+HOME_SPACE = Workspace((0.35, -0.45, -0.11), (0.90, 0.45, 0.29))   # the scenes' table top
 
 
 def shapes() -> dict[str, o3d.geometry.TriangleMesh]:
@@ -51,8 +53,8 @@ def sim_pairs_benchmark(n_per_category: int, pairs_per_object: int) -> None:
     from mt3.sim import perception_data
 
     cfg = perception_data.PerceptionDataConfig(n_per_category=n_per_category, use_robosuite=False,
-                                               mask_noise_px=0, width=640, height=480)
-    sources = perception_data.default_sources(cfg)
+                                               mask_noise_px=0, width=640, height=480, randomization=None)
+    sources = perception_data.procedural_sources(n_per_category, seed=0)   # benchmark instances, home camera
     for regime in (45.0, 180.0):
         est = RegistrationPoseEstimator(RegistrationConfig(yaw_range_deg=regime))
         rows: dict[str, list] = {}
@@ -89,7 +91,7 @@ def main() -> None:
                     help="also run N instances per simulator category (3 view pairs each)")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
-    encoder = VoxelOccupancyEncoder()
+    encoder = VoxelOccupancyEncoder(HOME_SPACE)
     enc_times = []
     for regime in (45.0, 180.0):
         est = RegistrationPoseEstimator(RegistrationConfig(yaw_range_deg=regime))

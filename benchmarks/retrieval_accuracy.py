@@ -27,6 +27,7 @@ from mt3.geometry import se3
 from mt3.geometry.symmetry import yaw_difference
 from mt3.perception.encoders import VoxelOccupancyEncoder
 from mt3.perception.learned import DEFAULT_ENCODER_PATH, LearnedGeometryEncoder
+from mt3.robot.workspace import Workspace
 from mt3.sim.perception_data import PerceptionDataConfig, generate, procedural_sources
 
 
@@ -68,11 +69,12 @@ def main(argv: list[str] | None = None) -> dict:
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     cfg = PerceptionDataConfig(n_per_category=args.n_per_category, views_per_object=args.store_views + args.query_views,
-                               n_points=2048, n_queries=16, seed=args.seed, use_robosuite=False)
+                               n_points=2048, n_queries=16, seed=args.seed, use_robosuite=False, randomization=None)
     t0 = time.perf_counter()
     data = generate(cfg, procedural_sources(args.n_per_category, seed=0))
     gen_s = time.perf_counter() - t0
-    encoders = {"voxel (baseline)": VoxelOccupancyEncoder(), "learned": LearnedGeometryEncoder(args.encoder)}
+    space = Workspace.from_points(list(data.points_world))     # the demos' workspace, as MT3 derives it
+    encoders = {"voxel (baseline)": VoxelOccupancyEncoder(space), "learned": LearnedGeometryEncoder(args.encoder)}
     results = {name: evaluate(enc, data, args.store_views) for name, enc in encoders.items()}
     table = Table(title=f"Retrieval among same-category demos ({args.store_views} demo views / instance, "
                         f"{args.n_per_category} instances / category, data seed {args.seed})")

@@ -13,8 +13,19 @@ import numpy as np
 from mt3.data.demo import Demo
 from mt3.geometry import se3, so3
 from mt3.robot.protocol import Observation
+from mt3.robot.workspace import Workspace
 
 Part = tuple[np.ndarray, np.ndarray]  # (T_obj_part, size xyz)
+
+#: the test scenes' workspace (test data, world frame): x 0.2..1.0, y -0.5..0.5, z -0.15..0.4
+SPACE = Workspace((0.2, -0.5, -0.15), (1.0, 0.5, 0.4))
+
+
+def components(**overrides):
+    """mt3.api's default perception components over SPACE (overrides as default_components takes)."""
+    from mt3.api import default_components
+
+    return default_components(workspace=SPACE, **overrides)
 
 
 def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:

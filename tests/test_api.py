@@ -12,7 +12,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from synthetic_rgbd import box_object, make_demo, make_observation  # noqa: E402
 
 from mt3 import MT3, DemoStore  # noqa: E402
-from mt3.errors import InvalidDemo  # noqa: E402
+from mt3.errors import InvalidDemo, InvalidPointCloud  # noqa: E402
 from mt3.eval.rollout import run_policy  # noqa: E402
 from mt3.geometry import se3  # noqa: E402
 from mt3.policies.base import Policy  # noqa: E402
@@ -125,3 +125,54 @@ def test_components_by_name() -> None:
         default_components("pointnet")
     with pytest.raises(ConfigError, match="registration, learned"):
         BenchConfig(estimator="icp")
+
+
+def _moved(item, G: np.ndarray):
+    """A demo or observation of the same scene in a world frame moved by G (robot base, camera and
+    objects together): the images are unchanged, every world-frame pose is G @ pose."""
+    import dataclasses
+
+    return dataclasses.replace(item, T_world_cam=G @ item.T_world_cam, T_world_ee=G @ item.T_world_ee)
+
+
+def test_a_rigidly_moved_world_gives_the_same_decisions(tmp_path: Path) -> None:
+    """Invariance: the whole world moved by G (1.3 m, -0.8 m, +0.45 m, turned 90 deg) with the same
+    demos gives the same retrieved demo and a conjugated T_delta, with no configuration beyond the
+    demos (the workspace is derived from them)."""
+    G = se3.make_4dof(1.3, -0.8, 0.45, np.pi / 2)
+    demos = [make_demo("open drawer", "drawer", DRAWER, T, description="open the drawer", k=k)
+             for k, T in enumerate([T_DEMO, se3.make_4dof(0.50, 0.18, 0.0, -0.4), se3.make_4dof(0.72, -0.2, 0.0, 0.5)])]
+    home, moved = MT3(DemoStore(tmp_path / "home")), MT3(DemoStore(tmp_path / "moved"))
+    home.add_demos(demos)
+    moved.add_demos([_moved(d, G) for d in demos])
+    assert np.allclose(moved.workspace.size[[1, 0, 2]], home.workspace.size, atol=1e-3)
+    T_true = se3.make_4dof(-0.04, 0.05, 0.0, np.deg2rad(15.0))
+    obs = make_observation({"drawer": (DRAWER, T_true @ T_DEMO)})
+    a, b = home.plan(obs, "open the drawer"), moved.plan(_moved(obs, G), "open the drawer")
+    index = {d: home.store.get(d).metadata["k"] for d in home.store.list()}
+    assert index[a.demo_id] == moved.store.get(b.demo_id).metadata["k"] == 0
+    assert np.allclose([s for _, s in a.topk], [s for _, s in b.topk], atol=5e-3)   # the same embedding space
+    # the pose estimate is invariant up to its own discretisation (voxel grids are not moved with
+    # the world), a few millimetres here
+    conj = G @ a.T_delta @ se3.inverse(G)
+    assert se3.translation_distance(b.T_delta, conj) < 0.01 and np.degrees(se3.rotation_distance(b.T_delta, conj)) < 1.0
+    assert se3.translation_distance(b.T_world_ee_align, G @ a.T_world_ee_align) < 0.01
+
+
+def test_the_workspace_grows_with_the_demos_or_is_given(tmp_path: Path) -> None:
+    from mt3.robot.workspace import Workspace
+
+    m = MT3(DemoStore(tmp_path / "grow"))
+    assert m.workspace is None and m.encoder is None
+    m.add_demo(make_demo("open drawer", "drawer", DRAWER, T_DEMO))
+    first = m.workspace
+    far = _moved(make_demo("close drawer", "drawer", DRAWER, T_DEMO), se3.make_4dof(2.0, 1.0, 0.3, 0.0))  # far outside it
+    demo_id = m.add_demo(far)
+    assert m.workspace.contains(m.store.points(demo_id)).all() and not first.contains(m.store.points(demo_id)).all()
+    assert m.store.encoder_names() == {m.encoder.name}                   # every demo re-embedded
+    given = Workspace((0.0, -1.0, -0.5), (1.5, 1.0, 1.0))
+    fixed = MT3(DemoStore(tmp_path / "given"), workspace=given)
+    fixed.add_demo(make_demo("open drawer", "drawer", DRAWER, T_DEMO))
+    assert fixed.workspace == given
+    with pytest.raises(InvalidPointCloud, match="workspace"):
+        fixed.add_demo(far)

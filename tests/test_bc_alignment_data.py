@@ -12,7 +12,7 @@ from mt3.policies.bc.config import BCConfig
 from mt3.policies.bc.dataset import BCDataset, DemoSource
 from mt3.policies.bc.processor import vec_to_pose
 
-CFG = BCConfig(phase="alignment")
+CFG = BCConfig(phase="alignment", start_lo=(0.40, -0.40, 0.05), start_hi=(0.70, 0.40, 0.85))
 LO, HI = np.array(CFG.start_lo), np.array(CFG.start_hi)
 R_DOWN = np.diag([1.0, -1.0, -1.0])
 
@@ -91,7 +91,7 @@ def test_alignment_dataset_reuses_first_frame_cloud_and_points_at_the_goal():
     goal = se3.make(R_DOWN, [0.4, 0.0, 0.2])
     T_demo = np.stack([goal, se3.make(R_DOWN, [0.4, 0.0, 0.15])])
     cloud = np.random.default_rng(0).uniform([0.35, -0.05, 0.0], [0.45, 0.05, 0.1], (400, 3)).astype(np.float32)
-    cfg = BCConfig(phase="alignment", trajectories_per_demo=3, chunk=3, history=4, n_points=400)
+    cfg = BCConfig(phase="alignment", start_lo=CFG.start_lo, start_hi=CFG.start_hi, trajectories_per_demo=3, chunk=3, history=4, n_points=400)
     ds = BCDataset([DemoSource(T_demo, np.zeros(2), cloud, "open")], cfg, np.ones((1, 384)), ["open"],
                    np.random.default_rng(0))
     b = ds.batch(np.arange(len(ds)), np.random.default_rng(0), augment=False)
@@ -111,3 +111,12 @@ def test_alignment_dataset_reuses_first_frame_cloud_and_points_at_the_goal():
         & (b["terminal"][:, 0] == 0) & (b["terminal"][:, 1] == 1)
     assert near.sum() >= len(ds) // 2 - 3
     assert np.all(b["gripper"] == 0)
+
+
+def test_start_region_is_the_paper_cuboid_over_the_workspace():
+    from mt3.robot.workspace import Workspace
+
+    space = Workspace((1.2, 0.3, 0.6), (1.8, 1.1, 1.0))        # a world whose table is far from the origin
+    lo, hi = alignment_data.start_region(space)
+    assert np.allclose(np.subtract(hi, lo), alignment_data.START_SIZE_M)
+    assert np.allclose((np.add(lo, hi) / 2)[:2], space.centre[:2]) and np.isclose(lo[2], 0.6 + alignment_data.START_LIFT_M)

@@ -3,10 +3,15 @@ loop rollouts through the eval runner, and a BC interaction policy that tracks i
 from __future__ import annotations
 
 import dataclasses
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+
+sys.path.insert(0, str(Path(__file__).parent))
+from synthetic_rgbd import components  # noqa: E402
 
 from mt3.data.store import DemoStore
 from mt3.data.synthetic import synthetic_demo
@@ -70,9 +75,8 @@ def _in_task_space(demo):
 @pytest.fixture(scope="module")
 def store(tmp_path_factory):
     s = DemoStore(tmp_path_factory.mktemp("store") / "demos")
-    from mt3.api import default_components
 
-    encoder = default_components()["encoder"]
+    encoder = components()["encoder"]
     for seed, skill in enumerate(["pick up mug", "pick up mug", "press button"]):
         s.add(_in_task_space(synthetic_demo(seed, skill=skill)), encoder=encoder)
     return s
@@ -127,7 +131,7 @@ def test_train_writes_checkpoints_and_logs(trained):
 @pytest.mark.parametrize("method", BC_METHODS)
 def test_policy_save_load_round_trip_gives_identical_actions(method, trained, store, embedder):
     demo = store.get(store.list("pick up mug")[0])
-    runs = [_actions(make_policy(method, store, checkpoint=trained[method], embedder=embedder), demo) for _ in range(2)]
+    runs = [_actions(make_policy(method, store, **components(), checkpoint=trained[method], embedder=embedder), demo) for _ in range(2)]
     assert len(runs[0]) == len(runs[1]) > 0
     for a, b in zip(*runs):
         # Open3D's multi-threaded GICP (the Ret phase of ret-bc) may differ in the last bit; the BC nets may not.
@@ -143,7 +147,7 @@ def test_closed_loop_rollout_through_eval_runner(method, trained, store, embedde
     demo = store.get(store.list("pick up mug")[0])
     robot = KinematicRobot(demo, _start_pose(demo))
     rollout = RolloutConfig(max_speed_m_s=0.06)
-    policy = make_policy(method, store, checkpoint=trained[method], embedder=embedder, rollout=rollout)
+    policy = make_policy(method, store, **components(), checkpoint=trained[method], embedder=embedder, rollout=rollout)
     result = run_policy(policy, robot, "pick up the mug", max_steps=40)
     assert result.error_stage in (None, "execution"), result.error
     assert result.n_steps > 0 and result.plan.object_name == "mug"
@@ -178,16 +182,18 @@ def test_resume_continues_from_last_checkpoint(store, embedder, tmp_path):
 
 
 def test_factories_need_a_matching_checkpoint(store, trained, embedder):
+    seg = components()["segmenter"]
     with pytest.raises(ConfigError, match="mt3 train --method bc-bc"):
-        make_bc_bc(store, embedder=embedder)
+        make_bc_bc(store, segmenter=seg, embedder=embedder)
     with pytest.raises(ModelError, match="trained for method"):
-        make_bc_bc(store, checkpoint=trained["mtact"], embedder=embedder)
+        make_bc_bc(store, segmenter=seg, checkpoint=trained["mtact"], embedder=embedder)
+    with pytest.raises(ConfigError, match="segmenter passed in"):
+        make_bc_bc(store, checkpoint=trained["bc-bc"], embedder=embedder)
 
 
 def test_bc_interaction_tracks_its_demonstration(store, embedder, tmp_path):
     """Overfit one demo, then run the BC phase closed loop from its first pose: it follows the
     demonstrated path, closes the gripper, and its terminal output stops it at the end."""
-    from mt3.api import default_components
 
     demo = store.get(store.list("press button")[0])
     cfg = BCConfig(**{**TINY, "phase": "interaction", "steps": 180, "batch_size": 16, "kl_weight": 0.1, "lr": 2e-3,
@@ -197,7 +203,7 @@ def test_bc_interaction_tracks_its_demonstration(store, embedder, tmp_path):
     ds = build_dataset([DemoSource.from_demo(demo)], cfg, embedder, 0)
     model = train_policy(ds, tmp_path / "interaction", progress=False)
     phase = BCPhase(model, role="interaction", skills={"press button": "button"},
-                    segmenter=default_components()["segmenter"], embedder=embedder,
+                    segmenter=components()["segmenter"], embedder=embedder,
                     rollout=RolloutConfig(max_speed_m_s=0.1, max_ang_speed_rad_s=2.0, gripper_settle_steps=2))
     robot = KinematicRobot(demo, demo.T_world_ee[0])
     from mt3.policies.base import Plan
@@ -228,7 +234,7 @@ def test_episode_starting_outside_the_training_box_enters_it_first(method, train
     demo = store.get(store.list("pick up mug")[0])
     home = se3.make(demo.T_world_ee[0, :3, :3], [-0.1, -0.55, 0.315])  # the sim's home: beside the table
     robot = KinematicRobot(demo, home)
-    policy = make_policy(method, store, checkpoint=trained[method], embedder=embedder)
+    policy = make_policy(method, store, **components(), checkpoint=trained[method], embedder=embedder)
     policy.reset(robot.capture(), "pick up the mug")
     first = policy.act(robot.capture())
     assert first.mode == "plan"

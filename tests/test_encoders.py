@@ -3,7 +3,11 @@ import numpy as np
 import pytest
 
 from mt3.errors import ConfigError, InvalidPointCloud
-from mt3.perception.encoders import ENCODERS, GeometryEncoder, VoxelOccupancyConfig, VoxelOccupancyEncoder
+from mt3.perception.encoders import GeometryEncoder, VoxelOccupancyConfig, VoxelOccupancyEncoder
+from mt3.robot.workspace import Workspace
+
+#: a 55 x 90 x 40 cm table-top box (test data; the encoder has no default world)
+SPACE = Workspace((0.35, -0.45, -0.11), (0.90, 0.45, 0.29))
 
 
 def box_surface(size, center, n, rng):
@@ -17,7 +21,7 @@ def box_surface(size, center, n, rng):
 
 @pytest.fixture
 def enc():
-    return VoxelOccupancyEncoder()
+    return VoxelOccupancyEncoder(SPACE)
 
 
 def test_unit_norm_float32_deterministic(enc):
@@ -28,7 +32,7 @@ def test_unit_norm_float32_deterministic(enc):
     assert e1.dtype == np.float32 and e1.shape == (enc.dim,)
     assert np.linalg.norm(e1) == pytest.approx(1.0, abs=1e-5)
     np.testing.assert_array_equal(e1, e2)
-    assert enc.name == "voxel-occupancy-v2" and ENCODERS[enc.name] is VoxelOccupancyEncoder
+    assert enc.name.startswith("voxel-occupancy-v3-") and enc.name == VoxelOccupancyEncoder(SPACE).name
 
 
 def test_cosine_decreases_with_pose_distance(enc):
@@ -59,7 +63,7 @@ def test_shape_matters_at_the_same_place(enc):
 
 
 def test_bad_input_raises(enc):
-    with pytest.raises(InvalidPointCloud, match="encoder box"):
+    with pytest.raises(InvalidPointCloud, match="workspace"):
         enc.encode(np.full((10, 3), 5.0, np.float32))
     with pytest.raises(InvalidPointCloud):
         enc.encode(np.zeros((0, 3), np.float32))
@@ -67,32 +71,51 @@ def test_bad_input_raises(enc):
         enc.encode(np.array([[0.6, 0.0, np.nan]], np.float32))
 
 
-def test_config_names_the_embedding_space():
-    small = VoxelOccupancyEncoder(VoxelOccupancyConfig(shape=(8, 8, 4), shape_cells=4))
-    assert small.dim == 256 + 64 and small.name.startswith("voxel-occupancy-v2-")
-    assert small.name != VoxelOccupancyEncoder().name
+def test_config_and_workspace_name_the_embedding_space():
+    small = VoxelOccupancyEncoder(SPACE, VoxelOccupancyConfig(pose_cell_m=0.1, shape_cells=4))
+    assert small.dim == 6 * 9 * 4 + 64 and small.name != VoxelOccupancyEncoder(SPACE).name
+    moved = VoxelOccupancyEncoder(Workspace((1.35, -0.45, -0.11), (1.90, 0.45, 0.29)))
+    assert moved.name != VoxelOccupancyEncoder(SPACE).name and moved.dim == VoxelOccupancyEncoder(SPACE).dim
     with pytest.raises(ConfigError):
-        VoxelOccupancyConfig(lo=(1, 0, 0), hi=(0, 1, 1))
+        Workspace((1, 0, 0), (0, 1, 1))
     with pytest.raises(ConfigError):
-        VoxelOccupancyConfig(shape=(0, 4, 4))
+        VoxelOccupancyConfig(pose_cell_m=0)
+    with pytest.raises(ConfigError, match="Workspace"):
+        VoxelOccupancyEncoder(None)
 
 
-def test_voxel_config_from_numpy_scalars_serialises_and_bad_fields_are_config_errors():
+def test_the_same_scene_in_a_shifted_workspace_embeds_alike():
+    """Translating the objects and the workspace together leaves the embeddings unchanged."""
+    rng = np.random.default_rng(4)
+    pts = box_surface([0.08, 0.08, 0.1], [0.6, 0.0, -0.05], 2048, rng)
+    shift = np.array([-1.2, 0.7, 0.5])
+    moved = VoxelOccupancyEncoder(Workspace(tuple(np.add(SPACE.lo, shift)), tuple(np.add(SPACE.hi, shift))))
+    assert np.allclose(VoxelOccupancyEncoder(SPACE).encode(pts), moved.encode(pts + shift), atol=1e-4)
+
+
+def test_configs_from_numpy_scalars_serialise_and_bad_fields_are_config_errors():
     import json
     from dataclasses import asdict
 
-    import pytest
-
-    from mt3.errors import ConfigError
-    from mt3.perception.encoders import VoxelOccupancyConfig, VoxelOccupancyEncoder
-
     lo = np.array([0.1, -0.5, -0.2])
-    config = VoxelOccupancyConfig(lo=lo, hi=lo + np.float32(0.8), shape=np.array([8, 8, 4]),
-                                  sigma_cells=np.float64(1.0), shape_cells=np.int64(8))
-    assert json.loads(json.dumps(asdict(config)))["shape"] == [8, 8, 4]
-    enc = VoxelOccupancyEncoder(config)
-    assert enc.name.startswith("voxel-occupancy-v2-")
+    space = Workspace(lo, lo + np.float32(0.8))
+    config = VoxelOccupancyConfig(pose_cell_m=np.float32(0.1), sigma_cells=np.float64(1.0), shape_cells=np.int64(8))
+    assert json.loads(json.dumps([asdict(config), space.to_dict()]))[1]["lo"] == list(lo)
+    enc = VoxelOccupancyEncoder(space, config)
     pts = np.random.default_rng(0).uniform(lo + 0.1, lo + 0.3, (200, 3)).astype(np.float32)
     assert np.isclose(np.linalg.norm(enc.encode(pts)), 1.0, atol=1e-5)
     with pytest.raises(ConfigError, match="numbers"):
-        VoxelOccupancyConfig(lo=("a", 0, 0))
+        VoxelOccupancyConfig(sigma_cells="a")
+    with pytest.raises(ConfigError, match="3 numbers"):
+        Workspace(("a", 0, 0), (1, 1, 1))
+
+
+def test_workspace_from_clouds_contains_them_with_a_margin():
+    rng = np.random.default_rng(5)
+    clouds = [box_surface([0.1, 0.1, 0.1], c, 300, rng) for c in ([0.5, 0.2, 0.0], [0.8, -0.3, 0.05])]
+    space = Workspace.from_points(clouds, margin=0.1)
+    assert all(space.contains(c).all() for c in clouds)
+    assert np.allclose(space.lo, np.min([c.min(0) for c in clouds], axis=0) - 0.1, atol=1e-6)
+    assert not space.contains(np.array([[0.5, 0.2, 1.0]]))[0] and space.contains(np.array([[0.5, 0.2, 1.0]]), 1.0)[0]
+    with pytest.raises(InvalidPointCloud):
+        Workspace.from_points([])

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from synthetic_rgbd import box_object, cylinder_object, make_demo, make_observation  # noqa: E402
+from synthetic_rgbd import box_object, components, cylinder_object, make_demo, make_observation  # noqa: E402
 
 from mt3.data.store import DemoStore  # noqa: E402
 from mt3.errors import RegistrationFailed, SegmentationFailed, UnknownSkillError  # noqa: E402
@@ -27,10 +27,9 @@ DISTRACTOR = (box_object((0.05, 0.05, 0.05), handle=False), se3.make_4dof(0.5, 0
 
 @pytest.fixture(scope="module")
 def store(tmp_path_factory: pytest.TempPathFactory) -> DemoStore:
-    from mt3.api import default_components
 
     store = DemoStore(tmp_path_factory.mktemp("mt3_store"))
-    encoder = default_components()["encoder"]
+    encoder = components()["encoder"]
     store.add_many([
         make_demo("pick up box", "box", BOX, T_DEMO_BOX, distractors={"distractor_0": DISTRACTOR}),
         make_demo("pick up mug", "mug", MUG, T_DEMO_MUG),
@@ -49,7 +48,7 @@ def _pose_error(Ta: np.ndarray, Tb: np.ndarray) -> tuple[float, float]:
 
 def test_plan_recovers_known_shift(store: DemoStore) -> None:
     T_true = se3.make_4dof(0.06, 0.04, 0.0, np.deg2rad(25.0))
-    policy = make_mt3_policy(store)
+    policy = make_mt3_policy(store, **components())
     plan = policy.reset(_live(T_true), "Please pick up the box")
     demo_id = store.list(skill="pick up box")[0]
     assert isinstance(plan, Plan) and plan.method == "mt3"
@@ -70,7 +69,7 @@ def test_plan_recovers_known_shift(store: DemoStore) -> None:
 
 def test_act_plans_then_replays(store: DemoStore) -> None:
     T_true = se3.make_4dof(-0.04, 0.03, 0.0, np.deg2rad(-20.0))
-    policy = make_policy("mt3", store)
+    policy = make_policy("mt3", store, **components())
     assert policy.closed_loop is False
     obs = _live(T_true)
     plan = policy.reset(obs, "pick up the box")
@@ -101,14 +100,14 @@ def test_act_plans_then_replays(store: DemoStore) -> None:
 def test_retrieves_by_skill_and_segments_the_right_object(store: DemoStore) -> None:
     T_true = se3.make_4dof(0.03, -0.05, 0.0, np.deg2rad(15.0))
     scene = {"mug": (MUG, T_true @ T_DEMO_MUG), "box": (BOX, T_DEMO_BOX), "distractor_0": DISTRACTOR}
-    plan = make_mt3_policy(store).reset(make_observation(scene), "lift the mug")
+    plan = make_mt3_policy(store, **components()).reset(make_observation(scene), "lift the mug")
     assert (plan.skill, plan.object_name) == ("pick up mug", "mug")
     trans, rot = _pose_error(plan.T_delta, T_true)
     assert trans < 0.006 and rot < 3.0, (trans, rot)
 
 
 def test_failures_raise_before_motion(store: DemoStore) -> None:
-    policy = make_mt3_policy(store)
+    policy = make_mt3_policy(store, **components())
     with pytest.raises(UnknownSkillError):
         policy.reset(_live(np.eye(4)), "bake a cake")
     obs = _live(np.eye(4))
@@ -122,7 +121,7 @@ def test_failures_raise_before_motion(store: DemoStore) -> None:
 
 
 def test_replay_retimed_for_robot_rate(store: DemoStore) -> None:
-    policy = make_mt3_policy(store, control_hz=10.0)
+    policy = make_mt3_policy(store, **components(), control_hz=10.0)
     obs = _live(se3.make_4dof(0.02, 0.0, 0.0, 0.1))
     plan = policy.reset(obs, "pick up the box")
     demo = store.get(plan.demo_id)
@@ -137,11 +136,10 @@ def test_replay_retimed_for_robot_rate(store: DemoStore) -> None:
 
 
 def test_replay_phase_retrieves_itself_for_bc_ret(store: DemoStore) -> None:
-    from mt3.api import default_components
     from mt3.errors import RetrievalFailed
     from mt3.policies.retrieval_phases import ReplayInteraction, RetrievalStep
 
-    parts = default_components()
+    parts = components()
     obs = _live(np.eye(4))
     with pytest.raises(RetrievalFailed):
         ReplayInteraction(store).reset(obs, "pick up the box", Plan("bc-ret", "pick up the box"))
@@ -158,21 +156,20 @@ def test_replay_phase_retrieves_itself_for_bc_ret(store: DemoStore) -> None:
 def test_a_refused_best_match_falls_back_to_the_next_retrieved_demo(tmp_path: Path) -> None:
     """A cylinder demo where the live box stands ranks first, but a strict estimator refuses it;
     verification then accepts the next retrieved demo: the same box, demonstrated elsewhere."""
-    from mt3.api import default_components
     from mt3.perception.pose import RegistrationConfig, RegistrationPoseEstimator
 
     T_box_demo = se3.make_4dof(0.8, -0.25, 0.0, 0.2)
     store = DemoStore(tmp_path / "verify")
     store.add_many([make_demo("pick up box", "box", cylinder_object(0.05, 0.09), T_DEMO_BOX),
-                    make_demo("pick up box", "box", BOX, T_box_demo)], encoder=default_components()["encoder"])
+                    make_demo("pick up box", "box", BOX, T_box_demo)], encoder=components()["encoder"])
     cyl_id, box_id = sorted(store.list(skill="pick up box"), key=lambda i: np.linalg.norm(store.points(i).mean(0)[:2] - T_box_demo[:2, 3]), reverse=True)
     strict = RegistrationPoseEstimator(RegistrationConfig(min_fitness=0.8))  # cylinder 0.75, box 0.83
     live = _live(np.eye(4))
-    paper = make_mt3_policy(store, estimator=strict, verify_top=1)
+    paper = make_mt3_policy(store, **components(estimator=strict), verify_top=1)
     with pytest.raises(RegistrationFailed):
         paper.reset(live, "pick up the box")
     assert paper.current_plan.topk[0][0] == cyl_id
-    plan = make_mt3_policy(store, estimator=strict, verify_top=2).reset(live, "pick up the box")
+    plan = make_mt3_policy(store, **components(estimator=strict), verify_top=2).reset(live, "pick up the box")
     assert plan.demo_id == box_id and [r[0] for r in plan.extras["refused"]] == [cyl_id]
     trans, rot = _pose_error(plan.T_delta, T_DEMO_BOX @ se3.inverse(T_box_demo))
     assert trans < 0.005 and rot < 2.0, (trans, rot)

@@ -173,7 +173,8 @@ def test_normals_covariances_fpfh_shapes():
     n = registration.estimate_normals(plane, knn=10)
     np.testing.assert_allclose(np.abs(n[:, 2]), 1.0, atol=1e-4)
     cov = registration.estimate_covariances(plane, knn=10)
-    assert cov.shape == (500, 3, 3) and np.all(cov[:, 2, 2] < 1e-8)
+    vals = np.linalg.eigvalsh(cov)
+    assert cov.shape == (500, 3, 3) and np.allclose(vals[:, 0], registration.PLANE_EPSILON * vals[:, 2], rtol=1e-3)
     feat = registration.fpfh_features(render_points(l_block(), se3.make_4dof(0.6, 0, 0.03, 0), rng), radius=0.025)
     assert feat.shape[1] == 33 and feat.dtype == np.float32 and np.all(np.isfinite(feat))
     with pytest.raises(InvalidPointCloud):
@@ -211,3 +212,18 @@ def test_diverging_gicp_falls_back_to_the_search_candidate(monkeypatch, bad):
     result = est.estimate(demo, live)
     assert se3.translation_distance(result.T_delta, T_true) < 0.01
     assert registration.symmetric_overlap(demo, live, result.T_delta, 0.01)[0] > 0.9
+
+
+def test_gicp_on_flat_faces_is_finite_and_the_same_anywhere_in_the_world():
+    """Perfectly flat patches (a synthetic box) have singular raw covariances; GICP stayed finite only
+    by luck of the position. Regularised, it gives the same answer after moving the world."""
+    rng = np.random.default_rng(3)
+    box = render_points(l_block(), se3.make_4dof(0.6, 0.0, 0.0, 0.3), rng)
+    T = se3.make_4dof(0.01, -0.005, 0.0, np.radians(3.0))
+    live = se3.apply(T, box.astype(np.float64)).astype(np.float32)
+    for shift in ([0.0, 0.0, 0.0], [0.0, 0.0, 0.3], [1.3, -0.8, 0.45]):
+        G = se3.make(np.eye(3), shift)
+        moved = lambda p: se3.apply(G, p.astype(np.float64)).astype(np.float32)  # noqa: E731
+        out = registration.gicp(moved(box), moved(live), 0.01, np.eye(4), 30).T_target_source
+        assert np.all(np.isfinite(out))
+        assert se3.translation_distance(se3.inverse(G) @ out @ G, T) < 1e-3

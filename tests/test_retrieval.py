@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from synthetic_rgbd import box_object, cylinder_object, make_demo, make_observation  # noqa: E402
+from synthetic_rgbd import SPACE, box_object, cylinder_object, make_demo, make_observation  # noqa: E402
 
 from mt3.data.store import DemoStore  # noqa: E402
 from mt3.errors import RetrievalFailed  # noqa: E402
@@ -27,7 +27,7 @@ POSES = [se3.make_4dof(0.55, -0.12, 0.0, 0.0), se3.make_4dof(0.62, 0.10, 0.0, 0.
 
 @pytest.fixture(scope="module")
 def store_and_ids(tmp_path_factory: pytest.TempPathFactory):
-    encoder = VoxelOccupancyEncoder()
+    encoder = VoxelOccupancyEncoder(SPACE)
     store = DemoStore(tmp_path_factory.mktemp("store"))
     demos, keys = [], []
     for instance, parts in INSTANCES.items():

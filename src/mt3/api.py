@@ -1,7 +1,7 @@
 """The public Python API: `MT3(store)` learns a task from one demo (`add_demo`) and decides (`plan`, `policy`).
 
     from mt3 import MT3, DemoStore
-    mt3 = MT3(DemoStore("demos/"))          # default encoder, pose estimator and segmenter
+    mt3 = MT3(DemoStore("demos/"))          # default components; the workspace comes from the demos
     mt3.add_demo(demo)                       # validate, object cloud, embed, store
     plan = mt3.plan(observation, "open the drawer")   # the decision, nothing moves
     policy = mt3.policy()                    # a Policy for any Robot: reset(obs, cmd), then act(obs)
@@ -11,8 +11,11 @@ from __future__ import annotations
 import os
 from typing import Any
 
+import numpy as np
+
 from mt3.policies.base import Plan, PhasedPolicy
 from mt3.robot.protocol import Observation
+from mt3.robot.workspace import Workspace
 
 
 #: Named geometry encoders and pose estimators ("module:class"), for configs and the CLI.
@@ -23,8 +26,8 @@ ESTIMATOR_CHOICES: dict[str, str] = {"registration": "mt3.perception.pose:Regist
 DEFAULT_ENCODER, DEFAULT_ESTIMATOR = "voxel", "learned"
 
 
-def _named(kind: str, choices: dict[str, str], value: Any) -> Any:
-    """`value` itself, or a fresh instance of the component it names."""
+def _named(kind: str, choices: dict[str, str], value: Any, **kwargs: Any) -> Any:
+    """`value` itself, or a fresh instance of the component it names (built with `kwargs`)."""
     if not isinstance(value, str):
         return value
     if value not in choices:
@@ -34,16 +37,26 @@ def _named(kind: str, choices: dict[str, str], value: Any) -> Any:
     import importlib
 
     module, cls = choices[value].split(":")
-    return getattr(importlib.import_module(module), cls)()
+    return getattr(importlib.import_module(module), cls)(**kwargs)
 
 
-def default_components(encoder: Any = None, estimator: Any = None, segmenter: Any = None) -> dict[str, Any]:
+#: Encoders that are built over a Workspace (their pose grid spans it).
+NEEDS_WORKSPACE = {"voxel"}
+
+
+def default_components(encoder: Any = None, estimator: Any = None, segmenter: Any = None,
+                       workspace: Workspace | None = None) -> dict[str, Any]:
     """The geometry encoder, pose estimator and segmenter: each given object is kept, a name from
-    ENCODER_CHOICES / ESTIMATOR_CHOICES is built, None gets the default.
+    ENCODER_CHOICES / ESTIMATOR_CHOICES is built, None gets the default. An encoder that needs a
+    workspace ("voxel") is None until one is given.
 
     This is the single place the defaults are chosen.
     """
-    encoder = _named("encoder", ENCODER_CHOICES, DEFAULT_ENCODER if encoder is None else encoder)
+    name = DEFAULT_ENCODER if encoder is None else encoder
+    if isinstance(name, str) and name in NEEDS_WORKSPACE:
+        encoder = None if workspace is None else _named("encoder", ENCODER_CHOICES, name, workspace=workspace)
+    else:
+        encoder = _named("encoder", ENCODER_CHOICES, name)
     estimator = _named("pose estimator", ESTIMATOR_CHOICES, DEFAULT_ESTIMATOR if estimator is None else estimator)
     if segmenter is None:
         from mt3.perception.segmentation import GroundTruthSegmenter
@@ -52,38 +65,77 @@ def default_components(encoder: Any = None, estimator: Any = None, segmenter: An
     return {"encoder": encoder, "estimator": estimator, "segmenter": segmenter}
 
 
-class MT3:
-    """Multi-Task Trajectory Transfer over a DemoStore (or a store directory path). Works with any Robot."""
+def derived_workspace(store: Any, extra: list[np.ndarray] = ()) -> Workspace | None:
+    """The workspace of a store's demos: their object clouds' bounding box (and `extra` clouds'),
+    inflated by DEFAULT_MARGIN; None for an empty store and no extra clouds."""
+    clouds = [*store.clouds(), *extra]
+    return Workspace.from_points(clouds) if clouds else None
 
-    def __init__(self, store: Any, encoder: Any = None, estimator: Any = None, segmenter: Any = None, **options: Any):
+
+def embed_store(store: Any, encoder: Any) -> int:
+    """Re-embed the store with `encoder` unless every row already carries its embedding; returns the count."""
+    if encoder is None or store.encoder_names() <= {encoder.name}:
+        return 0
+    return store.reembed(encoder)
+
+
+class MT3:
+    """Multi-Task Trajectory Transfer over a DemoStore (or a store directory path). Works with any Robot.
+
+    workspace: the task-space box (world frame) the encoder's pose grid spans. Without one it is
+    derived from the demos (their clouds' bounding box plus a margin) and grows, re-embedding the
+    store, when a demo lies outside it.
+    """
+
+    def __init__(self, store: Any, encoder: Any = None, estimator: Any = None, segmenter: Any = None,
+                 workspace: Workspace | None = None, **options: Any):
         if isinstance(store, (str, os.PathLike)):
             from mt3.data.store import DemoStore
 
             store = DemoStore(store)
         self.store = store
-        parts = default_components(encoder, estimator, segmenter)
+        self._encoder_choice, self._fixed_workspace = encoder, workspace is not None
+        self.workspace = workspace if workspace is not None else derived_workspace(store)
+        parts = default_components(encoder, estimator, segmenter, self.workspace)
         self.encoder, self.estimator, self.segmenter = parts["encoder"], parts["estimator"], parts["segmenter"]
+        embed_store(store, self.encoder)
         self.options = options  # k and SkillMatcher options (threshold, margin, embedder)
         self._policy: PhasedPolicy | None = None
 
     def add_demo(self, demo: Any) -> str:
         """Validate `demo`, embed its object cloud with this MT3's encoder, store it; returns its id."""
-        demo.validate()
-        return self.store.add(demo, encoder=self.encoder)
+        return self.add_demos([demo])[0]
 
     def add_demos(self, demos: list[Any]) -> list[str]:
-        """`add_demo` for several demos in one store commit."""
+        """Validate, embed and store several demos in one store commit; returns their ids."""
+        from mt3.data.demo import points_or_raise
+
         for demo in demos:
             demo.validate()
+        if self._fixed_workspace or self._encoder_choice not in (None, *NEEDS_WORKSPACE):
+            return self.store.add_many(demos, encoder=self.encoder)
+        clouds = [points_or_raise(d, self.store.voxel_size) for d in demos]
+        if self.workspace is None or not all(self.workspace.contains(c).all() for c in clouds):
+            ids = self.store.add_many(demos)        # stored first, embedded once the workspace is known
+            self._set_workspace(derived_workspace(self.store))
+            return ids
         return self.store.add_many(demos, encoder=self.encoder)
+
+    def _set_workspace(self, workspace: Workspace) -> None:
+        self.workspace = workspace
+        self.encoder = default_components(self._encoder_choice, self.estimator, self.segmenter, workspace)["encoder"]
+        embed_store(self.store, self.encoder)
+        self._policy = None
 
     def policy(self) -> PhasedPolicy:
         """A fresh MT3 Policy (Ret-Ret) sharing this instance's components."""
+        from mt3.errors import RetrievalFailed
         from mt3.policies.mt3 import make_mt3_policy
 
+        if self.encoder is None:
+            raise RetrievalFailed("the demo store is empty; add demonstrations with MT3.add_demo(demo) first")
         return make_mt3_policy(self.store, encoder=self.encoder, estimator=self.estimator,
                                segmenter=self.segmenter, **self.options)
-
     def plan(self, observation: Observation, command: str) -> Plan:
         """The decision for `command` in this observation (retrieved demo, T_delta, alignment pose); nothing moves.
 

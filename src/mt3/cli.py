@@ -234,14 +234,16 @@ def train(
 
 
 def _train_perception(which: str, out: Path, cache: Path, steps: int | None, minutes: float, seed: int,
-                      resume: bool) -> None:
+                      resume: bool, views: int) -> None:
     from dataclasses import replace
 
     from mt3.perception.training import EncoderTrainConfig, PoseTrainConfig, train_encoder, train_pose
+    from mt3.sim.objects.base import TRAINING_SEED
     from mt3.sim.perception_data import PerceptionDataConfig, load_or_generate, training_splits
 
-    try:
-        data = load_or_generate(PerceptionDataConfig(n_per_category=10, views_per_object=32, seed=seed), cache)
+    try:  # the clean stream's objects, every library category, domain-randomised views
+        data = load_or_generate(PerceptionDataConfig(views_per_object=views, seed=TRAINING_SEED + seed), cache,
+                                progress=lambda i, n: console.print(f"rendered {i}/{n} objects") if i % 50 == 0 else None)
         train_views, val_views = training_splits(data)
         budget = {"seed": seed, "max_time_s": minutes * 60, **({"steps": steps} if steps is not None else {})}
         if which == "encoder":
@@ -265,18 +267,20 @@ def _perception_command(which: str, doc: str):
         cache: Path = typer.Option(Path("runs/perception_data"), help="Cache of rendered training views."),
         steps: Optional[int] = typer.Option(None, help="Optimiser steps (default: the model's training config)."),
         minutes: float = typer.Option(60.0, help="Wall-clock budget."),
-        seed: int = typer.Option(0), resume: bool = typer.Option(True),
+        seed: int = typer.Option(0, help="Training seed; views are drawn at 10000 + seed."),
+        resume: bool = typer.Option(True),
+        views: int = typer.Option(8, help="Rendered views per training object."),
     ) -> None:
-        _train_perception(which, out, cache, steps, minutes, seed, resume)
+        _train_perception(which, out, cache, steps, minutes, seed, resume, views)
 
     command.__doc__ = doc
     return command
 
 
 train_app.command("encoder")(_perception_command(
-    "encoder", "Train the PointNet++ occupancy geometry encoder on rendered partial views of procedural objects."))
+    "encoder", "Train the PointNet++ occupancy geometry encoder on domain-randomised views of the object library."))
 train_app.command("pose")(_perception_command(
-    "pose", "Train the 4-DoF pose regressor (yaw bins + residual + translation) on pairs of rendered views."))
+    "pose", "Train the 4-DoF pose regressor (yaw bins + residual + translation) on pairs of domain-randomised views."))
 
 
 def main() -> None:  # pragma: no cover

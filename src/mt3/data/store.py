@@ -272,6 +272,16 @@ class DemoStore:
         row = self._row(demo_id, ["id", "points", "n_points"])
         return codec.decode_array(row["points"], "<f4", (row["n_points"], 3), "points")
 
+    def clouds(self, batch_size: int = 256) -> Iterator[np.ndarray]:
+        """Every stored object cloud ((M, 3) float32, world frame), in storage order."""
+        for batch in self._scan(["points", "n_points"], batch_size):
+            for row in batch:
+                yield codec.decode_array(row["points"], "<f4", (row["n_points"], 3), "points")
+
+    def encoder_names(self) -> set[str | None]:
+        """The distinct encoder names of the stored embeddings (None: rows stored without one)."""
+        return {row["encoder"] for batch in self._scan(["encoder"], 1024) for row in batch}
+
     def embedding(self, demo_id: str) -> np.ndarray | None:
         """The stored (D,) float32 embedding (not normalised), or None if the demo has none."""
         emb = self._row(demo_id, ["id", "embedding"])["embedding"]

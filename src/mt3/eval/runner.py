@@ -16,7 +16,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from mt3.api import DEFAULT_ENCODER, DEFAULT_ESTIMATOR, ENCODER_CHOICES, ESTIMATOR_CHOICES, default_components
+from mt3.api import (DEFAULT_ENCODER, DEFAULT_ESTIMATOR, ENCODER_CHOICES, ESTIMATOR_CHOICES, default_components,
+                     derived_workspace, embed_store)
 from mt3.errors import ConfigError, SimError
 from mt3.eval.attribution import Truth, attribute
 from mt3.eval.rollout import run_policy
@@ -104,13 +105,11 @@ ProgressFn = Callable[[str, int], Any]  # (phase description, total) -> context 
 
 
 def record_demos(suite, tasks, store, demos_per_task: int, attempts: int, advance: Callable[[], None],
-                 depth_noise: bool = True, encoder: Any = None) -> list[dict]:
-    """Record `demos_per_task` scripted demos per task (retrying rejected scenes) into `store`,
-    embedded with `encoder` (default: mt3.api's)."""
-    from mt3.api import MT3
+                 depth_noise: bool = True) -> list[dict]:
+    """Record `demos_per_task` scripted demos per task (retrying rejected scenes) into `store`, not yet
+    embedded: the encoder's workspace comes from all of them (`embed_store`, or `MT3(store)`)."""
     from mt3.tasks.demonstrator import record_demo
 
-    teacher = MT3(store, encoder=encoder)
     log = []
     for task in tasks:
         for k in range(demos_per_task):
@@ -121,7 +120,7 @@ def record_demos(suite, tasks, store, demos_per_task: int, attempts: int, advanc
                 except SimError as exc:  # rejected, or a scene that could not be built: next scene
                     log.append({"task": task.id, "demo": k, "attempt": attempt, "rejected": str(exc)})
                     continue
-                demo_id = teacher.add_demo(demo)
+                demo_id = store.add(demo)
                 log.append({"task": task.id, "demo": k, "attempt": attempt, "id": demo_id})
                 break
             advance()
@@ -197,12 +196,15 @@ def run_bench(config: BenchConfig, progress: ProgressFn | None = None) -> Path:
             shutil.rmtree(run_dir / stale)
     run_dir.mkdir(parents=True, exist_ok=True)
     store = DemoStore(run_dir / "store")
-    parts = default_components(config.encoder, config.estimator)
-    perception = {"encoder": parts["encoder"], "estimator": parts["estimator"]}
     started = time.time()
     with progress("recording demos", len(seen) * config.demos_per_task) as bar:
         demo_log = record_demos(suite, seen, store, config.demos_per_task, config.demo_attempts, bar.advance,
-                                config.depth_noise, encoder=parts["encoder"])
+                                config.depth_noise)
+    workspace = derived_workspace(store)   # the methods see the demos' workspace, not the simulator's
+    if workspace is None:
+        raise ConfigError("no scripted demo succeeded, so there is nothing to teach; see the demo log")
+    perception = default_components(config.encoder, config.estimator, workspace=workspace)
+    embed_store(store, perception["encoder"])
     checkpoints = dict(config.checkpoints)
     untrained = [m for m in config.methods if m != "mt3" and m not in checkpoints]
     if untrained:  # BC baselines learn from the same demos, with the small default recipe
@@ -219,7 +221,8 @@ def run_bench(config: BenchConfig, progress: ProgressFn | None = None) -> Path:
                     records.append(evaluate_episode(policy, method, suite, task, k, store, config.max_steps,
                                                     config.depth_noise))
                     bar.advance()
-    meta = {**config.to_dict(), "demos": demo_log, "n_demos": len(store), "wall_time_s": time.time() - started}
+    meta = {**config.to_dict(), "demos": demo_log, "n_demos": len(store), "wall_time_s": time.time() - started,
+            "workspace": workspace.to_dict()}
     write_report(run_dir, records, meta)
     _write_timings(run_dir / "timings.csv", records)
     return run_dir

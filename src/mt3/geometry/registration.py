@@ -26,18 +26,28 @@ class RegistrationResult:
     inlier_rmse: float
 
 
+#: the smallest eigenvalue a neighbourhood covariance keeps, as a fraction of its largest
+PLANE_EPSILON = 1e-3
+
+
 def prepare(points: Cloud, knn: int = 20) -> o3d.geometry.PointCloud:
-    """Open3D cloud with per-point covariances (what GICP needs); arrays are validated first."""
+    """Open3D cloud with per-point regularised covariances (what GICP needs); arrays are validated
+    first. Raw neighbourhood covariances of a flat patch are singular, and Open3D uses given
+    covariances as they are, so GICP's system could turn NaN; each eigenvalue is floored at
+    PLANE_EPSILON times the largest."""
     pcd = points if isinstance(points, o3d.geometry.PointCloud) else pointcloud.to_open3d(points)
     if len(pcd.points) == 0:
         raise InvalidPointCloud("cannot register an empty point cloud")
     if not pcd.has_covariances():
         pcd.estimate_covariances(o3d.geometry.KDTreeSearchParamKNN(knn=int(knn)))
+        vals, vecs = np.linalg.eigh(np.asarray(pcd.covariances))       # ascending eigenvalues
+        vals = np.maximum(vals, PLANE_EPSILON * vals[:, 2:])             # no thinner than eps of its largest
+        pcd.covariances = o3d.utility.Matrix3dVector(np.einsum("nij,nj,nkj->nik", vecs, vals, vecs))
     return pcd
 
 
 def estimate_covariances(points: np.ndarray, knn: int = 20) -> np.ndarray:
-    """Per-point 3x3 covariance of the knn neighbourhood, (N, 3, 3) float64."""
+    """Per-point regularised 3x3 covariance of the knn neighbourhood (see `prepare`), (N, 3, 3) float64."""
     return np.asarray(prepare(points, knn).covariances)
 
 
@@ -89,16 +99,21 @@ def gicp(
     """
     if not max_correspondence_distance > 0:
         raise InvalidPointCloud(f"max_correspondence_distance must be positive, got {max_correspondence_distance}")
+    src, tgt = prepare(source, knn), prepare(target, knn)
+    # Open3D linearises rotations about the world origin; solving about the source's centroid keeps
+    # the result the same wherever that origin (the robot base) is (covariances are translation-free).
+    c = np.asarray(src.points).mean(axis=0)
+    to_c, from_c = se3.make(np.eye(3), -c), se3.make(np.eye(3), c)
     result = _reg.registration_generalized_icp(
-        prepare(source, knn),
-        prepare(target, knn),
+        o3d.geometry.PointCloud(src).translate(-c),
+        o3d.geometry.PointCloud(tgt).translate(-c),
         float(max_correspondence_distance),
-        _check_init(init),
+        to_c @ _check_init(init) @ from_c,
         _reg.TransformationEstimationForGeneralizedICP(),
         _reg.ICPConvergenceCriteria(relative_fitness=float(relative_tolerance), relative_rmse=float(relative_tolerance),
                                     max_iteration=int(max_iterations)),
     )
-    T = np.asarray(result.transformation, dtype=np.float64).copy()
+    T = from_c @ np.asarray(result.transformation, dtype=np.float64) @ to_c
     return RegistrationResult(T, float(result.fitness), float(result.inlier_rmse))
 
 

@@ -2,7 +2,7 @@
 
 Retrieval ranks demos by cosine similarity of these embeddings, so they must reflect both the
 object's shape and its pose (the paper's PointNet++ occupancy encoder does; `VoxelOccupancyEncoder`
-is the analytic baseline: Gaussian-splatted occupancy in a world-aligned grid over the task space,
+is the analytic baseline: Gaussian-splatted occupancy in a world-aligned grid over the workspace,
 concatenated with occupancy in a centroid-centred, world-axis-aligned grid for the shape alone).
 """
 from __future__ import annotations
@@ -17,6 +17,7 @@ from scipy.ndimage import gaussian_filter
 
 from mt3.errors import ConfigError, InvalidPointCloud
 from mt3.geometry import pointcloud
+from mt3.robot.workspace import Workspace
 
 
 _CORNERS = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], dtype=np.int64)
@@ -36,17 +37,14 @@ class GeometryEncoder(Protocol):
 class VoxelOccupancyConfig:
     """Two grids, both world-axis-aligned, each Gaussian-blurred by sigma (in cells):
 
-    pose grid: the box lo..hi (metres, world frame) in `shape` cells, so the embedding encodes where
-    the object is. Defaults cover the simulated task space (x 0.35..0.90, y -0.45..0.45, table top
-    z -0.10 up 0.40 m). shape grid: a cube of half-size `shape_half_extent` m centred on the cloud's
-    centroid in `shape_cells`^3 cells, so the same object elsewhere still looks alike.
+    pose grid: the encoder's `Workspace` box in cells of about `pose_cell_m` (so the embedding
+    encodes where the object is). shape grid: a cube of half-size `shape_half_extent` m centred on
+    the cloud's centroid in `shape_cells`^3 cells, so the same object elsewhere still looks alike.
     shape_weight in [0, 1]: the cosine of two embeddings is
     shape_weight * cos(shape grids) + (1 - shape_weight) * cos(pose grids).
     """
 
-    lo: tuple[float, float, float] = (0.35, -0.45, -0.11)
-    hi: tuple[float, float, float] = (0.90, 0.45, 0.29)
-    shape: tuple[int, int, int] = (14, 22, 10)
+    pose_cell_m: float = 0.04
     sigma_cells: float = 1.0
     shape_half_extent: float = 0.12
     shape_cells: int = 16
@@ -54,19 +52,14 @@ class VoxelOccupancyConfig:
     shape_weight: float = 0.8
 
     def __post_init__(self) -> None:
-        try:  # numpy scalars and arrays become plain numbers, so the config serialises to JSON
-            for name, cast in (("lo", float), ("hi", float), ("shape", int)):
-                object.__setattr__(self, name, tuple(cast(v) for v in np.asarray(getattr(self, name)).ravel()))
-            for name in ("sigma_cells", "shape_half_extent", "shape_sigma_cells", "shape_weight"):
+        try:  # numpy scalars become plain numbers, so the config serialises to JSON
+            for name in ("pose_cell_m", "sigma_cells", "shape_half_extent", "shape_sigma_cells", "shape_weight"):
                 object.__setattr__(self, name, float(getattr(self, name)))
             object.__setattr__(self, "shape_cells", int(self.shape_cells))
         except (TypeError, ValueError) as exc:
             raise ConfigError(f"VoxelOccupancyConfig fields must be numbers: {exc}") from exc
-        lo, hi = np.asarray(self.lo, float), np.asarray(self.hi, float)
-        if lo.shape != (3,) or hi.shape != (3,) or not np.all(hi > lo):
-            raise ConfigError(f"encoder box needs lo < hi, both (3,), got lo={self.lo} hi={self.hi}")
-        if len(self.shape) != 3 or min(self.shape) < 1 or self.shape_cells < 1:
-            raise ConfigError(f"encoder grid shapes must be positive ints, got {self.shape}, {self.shape_cells}")
+        if not self.pose_cell_m > 0 or self.shape_cells < 1:
+            raise ConfigError(f"pose_cell_m must be > 0 and shape_cells >= 1, got {self.pose_cell_m}, {self.shape_cells}")
         if not (self.sigma_cells >= 0 and self.shape_sigma_cells >= 0 and self.shape_half_extent > 0):
             raise ConfigError("sigma_cells, shape_sigma_cells must be >= 0 and shape_half_extent > 0")
         if not 0 <= self.shape_weight <= 1:
@@ -100,37 +93,39 @@ def _soft_occupancy(points: np.ndarray, lo: np.ndarray, cell: np.ndarray, shape:
 
 
 class VoxelOccupancyEncoder:
-    """Soft occupancy of the object cloud in a pose grid and a shape grid (see VoxelOccupancyConfig).
+    """Soft occupancy of the object cloud in a pose grid over the workspace and a shape grid (see
+    VoxelOccupancyConfig).
 
     Points are trilinearly splatted (so results vary smoothly with the pose), each grid is
     Gaussian-blurred (nearby poses and similar shapes overlap, giving high cosine) and square-rooted
     (dense near-camera surfaces do not dominate); the two unit grids are weighted by the square roots
-    of their weights and concatenated. Deterministic, ~1-2 ms for 2,048 points.
+    of their weights and concatenated. Deterministic, ~1-2 ms for 2,048 points. The embedding space
+    (`name`) depends on the workspace and the config.
     """
 
-    def __init__(self, config: VoxelOccupancyConfig | None = None):
+    def __init__(self, workspace: Workspace, config: VoxelOccupancyConfig | None = None):
+        if not isinstance(workspace, Workspace):
+            raise ConfigError(f"VoxelOccupancyEncoder needs a mt3.robot.workspace.Workspace, got {type(workspace).__name__}")
         c = self.config = config or VoxelOccupancyConfig()
-        self._lo = np.asarray(c.lo, dtype=np.float64)
-        self._shape = np.asarray(c.shape, dtype=np.int64)
-        self._cell = (np.asarray(c.hi, dtype=np.float64) - self._lo) / self._shape
+        self.workspace = workspace
+        self._lo = np.asarray(workspace.lo, dtype=np.float64)
+        self._shape = np.maximum(1, np.round(workspace.size / c.pose_cell_m)).astype(np.int64)
+        self._cell = workspace.size / self._shape
         self._shape_grid = np.full(3, c.shape_cells, dtype=np.int64)
         self._shape_cell = np.full(3, 2 * c.shape_half_extent / c.shape_cells)
         self.dim = int(np.prod(self._shape) + np.prod(self._shape_grid))
-        if c == VoxelOccupancyConfig():
-            self.name = "voxel-occupancy-v2"
-        else:
-            digest = hashlib.sha1(json.dumps(asdict(c), sort_keys=True).encode()).hexdigest()[:8]
-            self.name = f"voxel-occupancy-v2-{digest}"
+        digest = hashlib.sha1(json.dumps([asdict(c), workspace.to_dict()], sort_keys=True).encode()).hexdigest()[:8]
+        self.name = f"voxel-occupancy-v3-{digest}"
 
     def encode(self, points_world: np.ndarray) -> np.ndarray:
-        """(N, 3) world points -> (dim,) float32 unit vector. Raises InvalidPointCloud if none is in the box."""
+        """(N, 3) world points -> (dim,) float32 unit vector. Raises InvalidPointCloud if none is in the workspace."""
         pts = pointcloud.validate_points(points_world, "points_world").astype(np.float64)
         pose = _soft_occupancy(pts, self._lo, self._cell, self._shape, self.config.sigma_cells)
         if not pose.any():
             raise InvalidPointCloud(
-                f"no point lies in the encoder box lo={self.config.lo} hi={self.config.hi}; the object is "
-                "outside the task space (or the points are not in the world frame)"
-            )
+                f"no point lies in the workspace lo={self.workspace.lo} hi={self.workspace.hi}; the object is "
+                "outside it (or the points are not in the world frame). Pass MT3 a Workspace that covers it, "
+                "or add a demo there")
         centre = pts.mean(axis=0) - self.config.shape_half_extent
         shape = _soft_occupancy(pts, centre, self._shape_cell, self._shape_grid, self.config.shape_sigma_cells)
         w = self.config.shape_weight
@@ -138,4 +133,4 @@ class VoxelOccupancyEncoder:
 
 
 #: Encoders by name (learned encoders register themselves where they are defined).
-ENCODERS: dict[str, type] = {"voxel-occupancy-v2": VoxelOccupancyEncoder}
+ENCODERS: dict[str, type] = {"voxel-occupancy-v3": VoxelOccupancyEncoder}

@@ -11,6 +11,7 @@ from typing import Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
 
+from mt3.errors import ConfigError
 from mt3.robot.protocol import Observation
 
 ActionMode = Literal["plan", "servo"]
@@ -123,3 +124,11 @@ class PhasedPolicy:
         if action is None:  # interaction finished without an explicit terminal action
             return Action(observation.T_world_ee, observation.gripper, "servo", done=True)
         return action
+
+
+def require_components(**components: Any) -> None:
+    """ConfigError naming the perception components a policy was built without."""
+    missing = [name for name, value in components.items() if value is None]
+    if missing:
+        raise ConfigError(f"the policy needs its {', '.join(missing)} passed in; build them with "
+                          "mt3.api.default_components(..., workspace=...) or use mt3.MT3(store)")

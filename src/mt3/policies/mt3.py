@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from mt3.policies.base import PhasedPolicy
+from mt3.policies.base import PhasedPolicy, require_components
 from mt3.policies.retrieval_phases import ReplayInteraction, RetrievalAlignment, DemoCache
 from mt3.retrieval.hierarchical import HierarchicalRetriever
 
@@ -11,7 +11,8 @@ from mt3.retrieval.hierarchical import HierarchicalRetriever
 def make_mt3_policy(store: Any, *, checkpoint: Any = None, encoder: Any = None, estimator: Any = None,
                     segmenter: Any = None, k: int = 5, control_hz: float | None = None, verify_top: int = 3,
                     **matcher_options: Any) -> PhasedPolicy:
-    """The MT3 policy over `store`. Components left None come from `mt3.api.default_components()`.
+    """The MT3 policy over `store` with the given components (`mt3.api.default_components` chooses
+    defaults; the policy layer does not).
 
     checkpoint: unused (MT3 trains nothing per task); accepted for the shared factory signature.
     k: top-k kept in the Plan. control_hz: robot control rate for the replay (None: the demo's rate).
@@ -19,12 +20,9 @@ def make_mt3_policy(store: Any, *, checkpoint: Any = None, encoder: Any = None, 
     matcher_options: SkillMatcher options (threshold, margin, embedder).
     """
     del checkpoint
-    from mt3.api import default_components
-
-    defaults = default_components(encoder=encoder, estimator=estimator, segmenter=segmenter)
+    require_components(encoder=encoder, estimator=estimator, segmenter=segmenter)
     demos = DemoCache(store)
-    retriever = HierarchicalRetriever(store, defaults["encoder"], **matcher_options)
-    alignment = RetrievalAlignment(store, segmenter=defaults["segmenter"], encoder=defaults["encoder"],
-                                   estimator=defaults["estimator"], retriever=retriever, k=k, demos=demos,
-                                   verify_top=verify_top)
+    retriever = HierarchicalRetriever(store, encoder, **matcher_options)
+    alignment = RetrievalAlignment(store, segmenter=segmenter, encoder=encoder, estimator=estimator,
+                                   retriever=retriever, k=k, demos=demos, verify_top=verify_top)
     return PhasedPolicy("mt3", alignment, ReplayInteraction(store, demos=demos, control_hz=control_hz), closed_loop=False)

@@ -1,7 +1,7 @@
 """Synthetic alignment trajectories for the alignment BC policies and MT-ACT+ (paper, Methods
 "Simulating alignment trajectories for behavioural cloning").
 
-Start poses are sampled in a cuboid above the task space (paper: 30 x 80 x 80 cm); each trajectory is
+Start poses are sampled in a cuboid over the workspace (paper: 30 x 80 x 80 cm; `start_region`); each trajectory is
 a straight line (slerped orientation) to the demo's first EE pose with waypoints at most `spacing_m`
 apart (uniform spacing, the last one exactly at the goal). Because the BC input is the object cloud
 in the EE frame, every waypoint reuses the demo's first-frame cloud re-expressed in the virtual EE
@@ -15,6 +15,10 @@ import numpy as np
 from mt3.errors import ConfigError
 from mt3.geometry import se3, so3
 from mt3.policies.bc.processor import perturb_pose, random_unit_vectors
+from mt3.robot.workspace import Workspace
+
+START_SIZE_M = (0.30, 0.80, 0.80)   # paper: a 30 x 80 x 80 cm cuboid of start positions
+START_LIFT_M = 0.30                 # its floor above the workspace's floor (the demos' lowest point - margin)
 
 
 def linear_trajectory(T_world_start: np.ndarray, T_world_goal: np.ndarray, spacing_m: float = 0.01) -> np.ndarray:
@@ -26,6 +30,15 @@ def linear_trajectory(T_world_start: np.ndarray, T_world_goal: np.ndarray, spaci
     out = se3.interpolate(T_world_start, T_world_goal, np.arange(n + 1) / n)
     out[-1] = T_world_goal
     return out
+
+
+def start_region(workspace: Workspace, size: tuple[float, float, float] = START_SIZE_M,
+                 lift: float = START_LIFT_M) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The paper's start cuboid (30 x 80 x 80 cm by default) over a workspace: centred on it in x and
+    y, from `lift` m above its floor up; returns (lo, hi) world frame."""
+    c, half = workspace.centre, np.asarray(size, float) / 2
+    lo = np.array([c[0] - half[0], c[1] - half[1], workspace.lo[2] + lift])
+    return tuple(lo.tolist()), tuple((lo + np.array([2 * half[0], 2 * half[1], size[2]])).tolist())
 
 
 def sample_start_poses(
@@ -52,8 +65,8 @@ def alignment_trajectories(
     T_world_goal: np.ndarray,
     n: int,
     rng: np.random.Generator,
-    lo: tuple[float, float, float] = (0.40, -0.40, 0.05),
-    hi: tuple[float, float, float] = (0.70, 0.40, 0.85),
+    lo: tuple[float, float, float],
+    hi: tuple[float, float, float],
     spacing_m: float = 0.01,
     yaw_range_rad: float = np.pi,
     tilt_rad: float = np.deg2rad(15.0),

@@ -55,9 +55,9 @@ class BCConfig:
     cloud_voxel_m: float = 0.005
     # --- synthetic alignment data ---
     trajectories_per_demo: int = 20  # paper: 1,000
-    start_lo: tuple[float, float, float] = (0.40, -0.40, 0.05)  # 30 x 80 x 80 cm cuboid (world, m)
-    # over the sim task space (x 0.40-0.85, y +-0.40, table top z = -0.10)
-    start_hi: tuple[float, float, float] = (0.70, 0.40, 0.85)
+    # start cuboid (world, m); None: `alignment_data.start_region` over the training demos' workspace
+    start_lo: tuple[float, float, float] | None = None
+    start_hi: tuple[float, float, float] | None = None
     start_yaw_range_deg: float = 90.0  # start orientation: the target's turned about world z by +-this
     start_tilt_deg: float = 15.0  # ... and tilted about a random axis by up to this
     near_target_trans_m: tuple[float, float] = (0.001, 0.01)  # paper: 1 mm - 1 cm
@@ -110,12 +110,15 @@ class BCConfig:
             raise ConfigError("BCConfig needs 0 <= n_drop_clusters < n_clusters")
         if not 0.0 <= self.drop_prob <= 1.0 or not 0.0 <= self.dropout < 1.0:
             raise ConfigError("BCConfig.drop_prob must be in [0, 1] and dropout in [0, 1)")
-        self.start_lo = tuple(float(v) for v in self.start_lo)  # type: ignore[assignment]
-        self.start_hi = tuple(float(v) for v in self.start_hi)  # type: ignore[assignment]
-        if len(self.start_lo) != 3 or len(self.start_hi) != 3 or any(
-            lo >= hi for lo, hi in zip(self.start_lo, self.start_hi)
-        ):
-            raise ConfigError(f"BCConfig start cuboid needs lo < hi per axis, got {self.start_lo}, {self.start_hi}")
+        if (self.start_lo is None) != (self.start_hi is None):
+            raise ConfigError("BCConfig start_lo and start_hi are given together (or both None: from the demos)")
+        if self.start_lo is not None:
+            self.start_lo = tuple(float(v) for v in self.start_lo)  # type: ignore[assignment]
+            self.start_hi = tuple(float(v) for v in self.start_hi)  # type: ignore[assignment]
+            if len(self.start_lo) != 3 or len(self.start_hi) != 3 or any(
+                lo >= hi for lo, hi in zip(self.start_lo, self.start_hi)
+            ):
+                raise ConfigError(f"BCConfig start cuboid needs lo < hi per axis, got {self.start_lo}, {self.start_hi}")
         for name in ("near_target_trans_m", "near_target_rot_deg"):
             lo, hi = (float(v) for v in getattr(self, name))
             if not 0 <= lo <= hi:

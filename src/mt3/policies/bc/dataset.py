@@ -129,6 +129,9 @@ class BCDataset:
         if cfg.phase == "interaction":
             b.add_trajectory(T_int, g_int, d, t, perturb_from=0)
             return
+        if cfg.start_lo is None:
+            raise ConfigError("BCConfig.start_lo/start_hi are unset: train through train_methods (which derives "
+                              "them from the demos' workspace) or give the start cuboid")
         trajs = alignment_data.alignment_trajectories(
             T_int[0], cfg.trajectories_per_demo, rng, cfg.start_lo, cfg.start_hi, cfg.spacing_m,
             np.deg2rad(cfg.start_yaw_range_deg), np.deg2rad(cfg.start_tilt_deg))

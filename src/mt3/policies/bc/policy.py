@@ -21,7 +21,7 @@ import torch
 
 from mt3.errors import ConfigError, SegmentationFailed
 from mt3.geometry import se3
-from mt3.policies.base import Action, PhasedPolicy, Plan
+from mt3.policies.base import Action, PhasedPolicy, Plan, require_components
 from mt3.policies.bc.model import BCModel
 from mt3.policies.bc.processor import relative_vecs, resample, vec_to_pose
 from mt3.policies.bc.train import read_method_dir
@@ -230,12 +230,6 @@ def load_models(method: str, checkpoint: str | Path | None, device: str = "cpu")
     return info, models
 
 
-def _components(segmenter: Any = None, encoder: Any = None, estimator: Any = None) -> dict[str, Any]:
-    from mt3.api import default_components
-
-    return default_components(encoder=encoder, estimator=estimator, segmenter=segmenter)
-
-
 def _embedder(embedder: Any) -> Any:
     if embedder is not None:
         return embedder
@@ -267,8 +261,8 @@ def make_mtact(store: Any, *, checkpoint: Any = None, segmenter: Any = None, emb
     """MT-ACT+: one BC policy over whole trajectories (alignment + interaction). `store`, `encoder` and
     `estimator` are unused (BC keeps no demos and retrieves nothing); accepted for the shared factory
     signature."""
-    seg = _components(segmenter=segmenter)["segmenter"]
-    phases, r = _phases("mtact", checkpoint, seg, embedder, rollout, device)
+    require_components(segmenter=segmenter)
+    phases, r = _phases("mtact", checkpoint, segmenter, embedder, rollout, device)
     return BCPolicy("mtact", phases["policy"], closed_loop=r.cloud_update == "every_step")
 
 
@@ -277,8 +271,8 @@ def make_bc_bc(store: Any, *, checkpoint: Any = None, segmenter: Any = None, emb
                device: str = "cpu") -> PhasedPolicy:
     """BC-BC: BC alignment then BC interaction (two separately trained policies); `encoder` and
     `estimator` are unused (nothing is retrieved)."""
-    seg = _components(segmenter=segmenter)["segmenter"]
-    phases, r = _phases("bc-bc", checkpoint, seg, embedder, rollout, device)
+    require_components(segmenter=segmenter)
+    phases, r = _phases("bc-bc", checkpoint, segmenter, embedder, rollout, device)
     return PhasedPolicy("bc-bc", phases["alignment"], phases["interaction"],
                         closed_loop=r.cloud_update == "every_step")
 
@@ -291,10 +285,10 @@ def make_bc_ret(store: Any, *, checkpoint: Any = None, segmenter: Any = None, en
     from mt3.policies.retrieval_phases import ReplayInteraction, RetrievalStep
     from mt3.retrieval.hierarchical import HierarchicalRetriever
 
-    comp = _components(segmenter=segmenter, encoder=encoder)
-    phases, r = _phases("bc-ret", checkpoint, comp["segmenter"], embedder, rollout, device)
-    retriever = HierarchicalRetriever(store, comp["encoder"], **matcher_options)
-    retrieval = RetrievalStep(store, segmenter=comp["segmenter"], encoder=comp["encoder"], retriever=retriever, k=k)
+    require_components(segmenter=segmenter, encoder=encoder)
+    phases, r = _phases("bc-ret", checkpoint, segmenter, embedder, rollout, device)
+    retriever = HierarchicalRetriever(store, encoder, **matcher_options)
+    retrieval = RetrievalStep(store, segmenter=segmenter, encoder=encoder, retriever=retriever, k=k)
     return PhasedPolicy("bc-ret", phases["alignment"], ReplayInteraction(store, retrieval=retrieval),
                         closed_loop=r.cloud_update == "every_step")
 
@@ -306,9 +300,9 @@ def make_ret_bc(store: Any, *, checkpoint: Any = None, segmenter: Any = None, en
     from mt3.policies.retrieval_phases import RetrievalAlignment
     from mt3.retrieval.hierarchical import HierarchicalRetriever
 
-    comp = _components(segmenter=segmenter, encoder=encoder, estimator=estimator)
-    phases, r = _phases("ret-bc", checkpoint, comp["segmenter"], embedder, rollout, device)
-    retriever = HierarchicalRetriever(store, comp["encoder"], **matcher_options)
-    alignment = RetrievalAlignment(store, segmenter=comp["segmenter"], encoder=comp["encoder"],
-                                   estimator=comp["estimator"], retriever=retriever, k=k)
+    require_components(segmenter=segmenter, encoder=encoder, estimator=estimator)
+    phases, r = _phases("ret-bc", checkpoint, segmenter, embedder, rollout, device)
+    retriever = HierarchicalRetriever(store, encoder, **matcher_options)
+    alignment = RetrievalAlignment(store, segmenter=segmenter, encoder=encoder, estimator=estimator,
+                                   retriever=retriever, k=k)
     return PhasedPolicy("ret-bc", alignment, phases["interaction"], closed_loop=r.cloud_update == "every_step")

@@ -21,7 +21,9 @@ import numpy as np
 import torch
 
 from mt3.errors import ConfigError, ModelError
+from mt3.policies.bc.alignment_data import start_region
 from mt3.policies.bc.config import METHOD_PHASES, BCConfig
+from mt3.robot.workspace import Workspace
 from mt3.policies.bc.dataset import BCDataset, DemoSource
 from mt3.policies.bc.model import LOSS_TERMS, BCModel
 
@@ -202,6 +204,9 @@ def train_methods(methods: Sequence[str], store: Any, root: str | Path, config: 
         embedder = TextEmbedder()
     root = Path(root)
     sources = load_sources(store, demo_ids, base.cloud_voxel_m)
+    if base.start_lo is None:   # the start cuboid over the demos' workspace (no world is built in)
+        lo, hi = start_region(Workspace.from_points([s.points_world for s in sources]))
+        base = base.replace(start_lo=lo, start_hi=hi)
     skills, descriptions = _skill_info(sources)
     dev = torch.device(device) if device is not None else default_device()
     phases = list(dict.fromkeys(p for m in methods for p in METHOD_PHASES[m].values()))
