@@ -68,6 +68,10 @@ def test_embedding_unit_norm_pose_sensitive_and_round_trip(tmp_path):
     assert not torch.allclose(z_fixed[0], z_fixed[1], atol=1e-3)  # fixed task-space origin: position counts
     assert torch.allclose(z[0], z[1], atol=1e-4)  # centre_xy: table position does not
     assert not torch.allclose(z[0], z[2], atol=1e-3)  # ...but orientation (world-aligned axes) does
+    floor = OccupancyEncoder(OccupancyConfig(backbone=TINY, embed_dim=16, centre_z=True)).eval()
+    with torch.no_grad():
+        z_floor = floor.encode(torch.cat([pts, pts + torch.tensor([0.8, -0.6, 0.35])]))
+    assert torch.allclose(z_floor[0], z_floor[1], atol=1e-4)  # centre_z too: no table height or base built in
     loaded = OccupancyEncoder.from_pretrained(model.save(tmp_path / "occ.pt"))
     assert loaded.config == model.config
     with torch.no_grad():

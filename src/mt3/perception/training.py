@@ -63,7 +63,7 @@ class TrainConfig:
 
 @dataclass
 class EncoderTrainConfig:
-    model: OccupancyConfig = field(default_factory=OccupancyConfig)
+    model: OccupancyConfig = field(default_factory=lambda: OccupancyConfig(centre_z=True))  # no world built in
     train: TrainConfig = field(default_factory=lambda: TrainConfig(steps=3000))  # the shipped encoder's recipe
 
 

@@ -219,8 +219,8 @@ def generate(config: PerceptionDataConfig, sources: list[ObjectSource] | None = 
         try:
             orders.append(scene.symmetry_order(config.symmetry_tolerance_m))
             for _ in range(config.views_per_object):
-                pts, q, occ, T = scene.sample_view(config, rng)
-                for k, v in zip(("points", "queries", "occ", "T", "idx"), (pts, q, occ, T, i)):
+                view, scene = _with_redraws(src, config, rng, scene, lambda sc: sc.sample_view(config, rng))
+                for k, v in zip(("points", "queries", "occ", "T", "idx"), (*view, i)):
                     cols[k].append(v)
         finally:
             scene.close()
@@ -230,6 +230,22 @@ def generate(config: PerceptionDataConfig, sources: list[ObjectSource] | None = 
                              np.stack(cols["T"]), np.asarray(cols["idx"], dtype=np.int64),
                              [s.id for s in sources], [s.category for s in sources],
                              [object_split(s, config.val_categories) for s in sources], orders)
+
+
+def _with_redraws(source: ObjectSource, config: PerceptionDataConfig, rng: np.random.Generator,
+                  scene: "_ObjectScene", render: Callable[["_ObjectScene"], object], redraws: int = 3):
+    """(render(scene), scene): when the scene's camera cannot see the object (SimError), up to
+    `redraws` new scenes (new cameras) are drawn; the one that rendered is returned, open."""
+    for attempt in range(redraws + 1):
+        try:
+            return render(scene), scene
+        except SimError:
+            if attempt == redraws:
+                scene.close()
+                raise
+            scene.close()
+            scene = open_scene(source, config, rng)
+    raise AssertionError("unreachable")
 
 
 def training_splits(data: PerceptionDataset) -> tuple[PerceptionDataset, dict[str, PerceptionDataset]]:
@@ -318,7 +334,10 @@ class _ObjectScene:
         return se3.apply(self.T_world_scene, points_scene.astype(np.float64)).astype(np.float32)
 
     def close(self) -> None:
-        self.renderer.close()
+        """Free the renderer (idempotent)."""
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None
 
     def set_pose(self, T_world_obj: np.ndarray) -> None:
         q = np.zeros(4)
@@ -433,13 +452,16 @@ def generate_pairs(config: PerceptionDataConfig, sources: list[ObjectSource], pa
     for i, src in enumerate(sources):
         rng = np.random.default_rng([config.seed, 7919, i])
         scene = open_scene(src, config, rng)
-        W = scene.T_world_scene
         try:
             order = scene.symmetry_order(config.symmetry_tolerance_m)
             for _ in range(pairs_per_object):
-                demo, T_demo = scene.render_random(config, rng)
-                yaw = np.arctan2(T_demo[1, 0], T_demo[0, 0]) + rng.uniform(-max_yaw, max_yaw)
-                live, T_live = scene.render_random(config, rng, yaw=yaw)
+                def two_views(sc):
+                    demo, T_demo = sc.render_random(config, rng)
+                    yaw = np.arctan2(T_demo[1, 0], T_demo[0, 0]) + rng.uniform(-max_yaw, max_yaw)
+                    return demo, T_demo, *sc.render_random(config, rng, yaw=yaw)
+
+                (demo, T_demo, live, T_live), scene = _with_redraws(src, config, rng, scene, two_views)
+                W = scene.T_world_scene
                 T_delta = W @ T_live @ np.linalg.inv(T_demo) @ np.linalg.inv(W)
                 out.append(ViewPair(src.id, object_split(src, config.val_categories), scene.to_world(demo),
                                     scene.to_world(live), T_delta, W @ T_demo, order))

@@ -4,7 +4,9 @@ Inputs are world-frame clouds. The model works in a world-ALIGNED frame (axes ne
 object, so the embedding encodes the object's orientation as well as its shape): by default a FIXED
 task-space ``origin`` is subtracted, so position is encoded too; with ``centre_xy`` (the default, see
 the model card) the frame's x, y follow the cloud centroid (height and orientation still encoded,
-table position not: retrieval then ranks by shape and yaw, which the pose estimator cares about). The decoder
+table position not: retrieval then ranks by shape and yaw, which the pose estimator cares about);
+with ``centre_z`` its z follows the cloud's lowest point, so no world's table height or robot base
+is built in (the domain-randomised models). The decoder
 predicts occupancy of the full object at query points (same frame) through Fourier features.
 """
 from __future__ import annotations
@@ -30,7 +32,7 @@ def small_backbone() -> PointNet2Config:
 @dataclass
 class OccupancyConfig:
     """``origin`` (world, m) is subtracted from clouds and queries; ``centre_xy`` replaces its x, y by
-    the cloud centroid's; ``extent`` (m) is the half size of the box the Fourier features resolve;
+    the cloud centroid's, ``centre_z`` its z by the cloud's lowest point; ``extent`` (m) is the half size of the box the Fourier features resolve;
     ``n_freqs`` octaves of sin/cos per axis."""
 
     backbone: PointNet2Config = field(default_factory=small_backbone)
@@ -40,6 +42,7 @@ class OccupancyConfig:
     n_freqs: int = 6
     decoder_widths: tuple[int, ...] = (128, 128)
     centre_xy: bool = True
+    centre_z: bool = False
 
     def __post_init__(self) -> None:
         if isinstance(self.backbone, dict):
@@ -82,6 +85,8 @@ class OccupancyEncoder(SavableModel):
         origin = self.origin.expand(points.shape[0], 1, 3)
         if self.config.centre_xy:
             origin = torch.cat([points[..., :2].mean(1, keepdim=True), origin[..., 2:]], dim=-1)
+        if self.config.centre_z:
+            origin = torch.cat([origin[..., :2], points[..., 2:].min(1, keepdim=True).values], dim=-1)
         return origin
 
     def encode(self, points: Tensor) -> Tensor:
