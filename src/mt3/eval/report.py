@@ -72,7 +72,10 @@ def render_markdown(records: list[dict[str, Any]], config: dict[str, Any]) -> st
         "",
         f"Methods: {', '.join(methods)}. Episodes: {len(records)}. "
         f"Suite: {json.dumps(config.get('suite', {}))}."
-        + (f" Perception: {config['encoder']} encoder, {config['estimator']} pose estimator." if "estimator" in config else ""),
+        + (f" Perception: {config['encoder']} encoder, {config['estimator']} pose estimator." if "estimator" in config else "")
+        + (f" Workspace (derived from the demos, world frame, m): lo {_xyz(config['workspace']['lo'])}, "
+           f"hi {_xyz(config['workspace']['hi'])}." if "workspace" in config else "")
+        + (_fallbacks(records) if config.get("estimator") == "learned" else ""),
         "",
         "Success rates are percentages with 95% Wilson intervals and (successes/episodes).",
         "",
@@ -195,3 +198,18 @@ def _json_default(value: Any) -> Any:
     if isinstance(value, (np.floating, np.integer, np.bool_)):
         return value.item()
     raise TypeError(f"cannot serialise {type(value).__name__}")
+
+
+def _xyz(v) -> str:
+    return "(" + ", ".join(f"{float(x):.2f}" for x in v) + ")"
+
+
+def _fallbacks(records: list[dict]) -> str:
+    """" Pose estimates from the registration fallback: k of n." over the episodes that estimated a pose."""
+    sources = [(r.get("plan") or {}).get("extras", {}).get("pose_source") for r in records]
+    sources = [s for s in sources if s]
+    if not sources:
+        return ""
+    return (f" Pose estimates answered by the registration fallback (the learned proposals failed the "
+            f"overlap check): {sources.count('registration')} of {len(sources)}.")
+

@@ -146,6 +146,7 @@ class RetrievalAlignment:
         plan.fitness, plan.inlier_rmse = float(estimate.fitness), float(estimate.inlier_rmse)
         plan.T_world_ee_align = transfer_alignment(plan.T_delta, demo.T_world_ee[0])
         plan.extras["rotation_center"] = center.tolist()
+        plan.extras["pose_source"] = getattr(estimate, "source", "")
         plan.timings["decision"] = time.perf_counter() - t0
         self._target = Action(plan.T_world_ee_align.copy(), float(demo.gripper[0]), mode="plan")
 

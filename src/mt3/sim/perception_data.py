@@ -377,8 +377,14 @@ class _ObjectScene:
         return grid[inside & ~ndimage.binary_erosion(inside)]
 
     def symmetry_order(self, tolerance_m: float) -> int:
-        """Yaw-symmetry order of the object about its z axis (0 = any yaw, 1 = none)."""
-        return yaw_symmetry_order(self.surface_obj(), tolerance_m)
+        """Yaw-symmetry order of the object about its z axis (0 = any yaw, 1 = none). Thin parts (a
+        card) need a finer grid than 2 mm; an object whose surface cannot be sampled counts as
+        asymmetric (order 1: only the true yaw is right)."""
+        for spacing in (0.002, 0.001, 0.0005):
+            surface = self.surface_obj(spacing)
+            if len(surface) >= 8:
+                return yaw_symmetry_order(surface, tolerance_m)
+        return 1
 
     def random_pose(self, rng: np.random.Generator, yaw: float | None = None) -> np.ndarray:
         """T_scene_obj (4, 4) on the table at a random xy the camera sees (random yaw unless given)."""
