@@ -108,8 +108,10 @@ DIVERGED_OVERLAP_LOSS = 0.1  # a GICP refinement losing this much overlap has di
 
 
 def registration_inputs(points_demo_world: np.ndarray, points_live_world: np.ndarray,
-                        rotation_center: np.ndarray | None, voxel_size: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Validated inputs of a pose estimate: (center (3,), demo and live clouds voxelised to `voxel_size`).
+                        rotation_center: np.ndarray | None, voxel_size: float, max_points: int | None = None,
+                        seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Validated inputs of a pose estimate: (center (3,), demo and live clouds voxelised to `voxel_size`,
+    each then capped to a fixed random subset of `max_points` so large objects take bounded time).
 
     center defaults to the demo centroid. Raises InvalidPointCloud on bad clouds or centre, and
     RegistrationFailed when fewer than 10 points remain on either side.
@@ -124,6 +126,10 @@ def registration_inputs(points_demo_world: np.ndarray, points_live_world: np.nda
         raise RegistrationFailed(
             f"too few points to register after {voxel_size} m voxels (demo {len(src)}, live {len(tgt)}); "
             "check the segmentation mask", fitness=0.0, inlier_rmse=float("inf"))
+    if max_points is not None:
+        rng = np.random.default_rng(seed)
+        src, tgt = (p[np.sort(rng.choice(len(p), max_points, replace=False))] if len(p) > max_points else p
+                    for p in (src, tgt))
     return center, src, tgt
 
 
@@ -267,12 +273,9 @@ class RegistrationPoseEstimator:
         """T_delta with points_live ~= apply(T_delta, points_demo); 4-DoF about rotation_center (world, (3,))."""
         cfg = self.config
         t0 = time.perf_counter()
-        center, src, tgt = registration_inputs(points_demo_world, points_live_world, rotation_center, cfg.voxel_size)
+        center, src, tgt = registration_inputs(points_demo_world, points_live_world, rotation_center, cfg.voxel_size,
+                                               cfg.max_points, cfg.seed)
         rng = np.random.default_rng(cfg.seed)
-        if len(src) > cfg.max_points:  # large objects: a fixed random subset keeps the time bounded
-            src = src[np.sort(rng.choice(len(src), cfg.max_points, replace=False))]
-        if len(tgt) > cfg.max_points:
-            tgt = tgt[np.sort(rng.choice(len(tgt), cfg.max_points, replace=False))]
         w_src, w_tgt = self._weights(src), self._weights(tgt)
         candidates, trees = self._search(src, tgt, w_src, w_tgt, rng)
         src_o3d, tgt_o3d = registration.prepare(src), registration.prepare(tgt)
