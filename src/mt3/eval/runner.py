@@ -18,6 +18,7 @@ import numpy as np
 
 from mt3.api import (DEFAULT_ENCODER, DEFAULT_ESTIMATOR, ENCODER_CHOICES, ESTIMATOR_CHOICES, default_components,
                      derived_workspace, embed_store)
+from mt3.config import plain_fields
 from mt3.errors import ConfigError, SimError
 from mt3.eval.attribution import Truth, attribute
 from mt3.eval.rollout import run_policy
@@ -54,6 +55,7 @@ class BenchConfig:
     estimator: str = DEFAULT_ESTIMATOR  # pose estimator of MT3 and Ret-BC (mt3.api.ESTIMATOR_CHOICES)
 
     def __post_init__(self) -> None:
+        plain_fields(self)
         from mt3.policies.registry import METHODS
 
         self.methods = tuple(self.methods)

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from mt3.config import plain_fields
 from mt3.errors import ConfigError, RegistrationFailed
 from mt3.geometry import pointcloud, registration, se3, symmetry
 from mt3.perception.encoders import ENCODERS
@@ -86,6 +87,7 @@ class LearnedPoseConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        plain_fields(self)
         if self.n_hypotheses < 1 or not self.max_yaw_correction_deg >= 0:
             raise ConfigError(f"n_hypotheses must be >= 1 and max_yaw_correction_deg >= 0, got "
                               f"{self.n_hypotheses}, {self.max_yaw_correction_deg}")

@@ -20,6 +20,7 @@ import numpy as np
 from scipy.ndimage import distance_transform_edt
 from scipy.spatial import cKDTree
 
+from mt3.config import plain_fields
 from mt3.errors import ConfigError, InvalidPointCloud, RegistrationFailed
 from mt3.geometry import pointcloud, registration, se3, so3
 
@@ -82,6 +83,7 @@ class RegistrationConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        plain_fields(self)
         if self.dof not in ("4dof", "6dof"):
             raise ConfigError(f"dof must be '4dof' or '6dof', got {self.dof!r}")
         if not 0 < self.yaw_range_deg <= 180:

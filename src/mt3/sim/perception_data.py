@@ -27,6 +27,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import ConvexHull
 
+from mt3.config import plain_fields
 from mt3.errors import ConfigError, SimError
 from mt3.geometry import pointcloud
 from mt3.geometry.symmetry import yaw_symmetry_order
@@ -126,6 +127,7 @@ class PerceptionDataConfig:
     symmetry_tolerance_m: float = 0.004  # surface deviation under which a yaw turn counts as a symmetry
 
     def __post_init__(self) -> None:
+        plain_fields(self)
         self.val_categories = tuple(self.val_categories)
         self.categories = None if self.categories is None else tuple(self.categories)
         if self.instance_seed < TRAINING_SEED:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from mt3.config import plain_fields
 from mt3.errors import ConfigError
 from mt3.geometry import se3
 from mt3.sim.camera import CameraConfig, DepthNoise
@@ -54,6 +55,7 @@ class DomainRandomization:
     mask_dropout: float = 0.15
 
     def __post_init__(self) -> None:
+        plain_fields(self)
         for name in ("distance_m", "elevation_deg", "azimuth_deg", "hfov_deg", "table_z_m"):
             lo, hi = getattr(self, name)
             if not lo <= hi:

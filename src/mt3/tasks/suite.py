@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from mt3.config import plain_fields
 from mt3.errors import ConfigError, SimError
 from mt3.geometry import se3
 from mt3.sim.objects import CATEGORIES, ObjectInstance, make_distractor, make_instance
@@ -55,6 +56,7 @@ class SuiteConfig:
     indices: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
+        plain_fields(self)
         if not 0 <= int(self.seed) < TRAINING_SEED:
             raise ConfigError(f"SuiteConfig.seed must be in [0, {TRAINING_SEED}): seeds from {TRAINING_SEED} on "
                               f"are the perception training stream, got {self.seed}")

@@ -18,6 +18,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from mt3.config import plain_fields
 from mt3.errors import ModelError
 from mt3.perception.models.checkpoint import SavableModel
 from mt3.perception.models.pointnet2 import PointNet2Config, PointNet2Encoder, mlp
@@ -45,6 +46,7 @@ class OccupancyConfig:
     centre_z: bool = False
 
     def __post_init__(self) -> None:
+        plain_fields(self)
         if isinstance(self.backbone, dict):
             self.backbone = PointNet2Config(**self.backbone)
         self.origin = tuple(float(v) for v in self.origin)  # type: ignore[assignment]

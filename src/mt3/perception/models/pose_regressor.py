@@ -22,6 +22,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from mt3.config import plain_fields
 from mt3.errors import ModelError
 from mt3.perception.models.checkpoint import SavableModel
 
@@ -45,6 +46,7 @@ class PoseRegressorConfig:
     translation_scale: float = 0.02
 
     def __post_init__(self) -> None:
+        plain_fields(self)
         self.widths = tuple(int(v) for v in self.widths)
         self.kernels = tuple(int(v) for v in self.kernels)
         if (self.n_yaw_bins < 4 or self.radial_bins < 1 or self.height_bins < 1 or self.n_points < 8

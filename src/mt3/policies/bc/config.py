@@ -11,6 +11,7 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any, Literal
 
+from mt3.config import plain_fields
 from mt3.errors import ConfigError
 
 BCPhaseName = Literal["alignment", "interaction", "full"]
@@ -94,6 +95,7 @@ class BCConfig:
     checkpoint_every: int = 500
 
     def __post_init__(self) -> None:
+        plain_fields(self)
         if self.phase not in PHASES:
             raise ConfigError(f"BCConfig.phase={self.phase!r}; choose one of {', '.join(PHASES)}")
         positive = ("spacing_m", "rot_spacing_rad", "chunk", "history", "n_points", "cloud_voxel_m",
