@@ -36,7 +36,7 @@ from rich.table import Table
 
 from mt3.errors import RegistrationFailed
 from mt3.geometry.symmetry import symmetric_pose_error
-from mt3.perception.learned import DEFAULT_POSE_PATH, LearnedPoseEstimator
+from mt3.perception.learned import DEFAULT_POSE_PATH, LearnedPoseConfig, LearnedPoseEstimator
 from mt3.perception.pose import RegistrationPoseEstimator
 from mt3.sim.perception_data import PerceptionDataConfig, ViewPair, generate_pairs, procedural_sources
 from mt3.sim.randomization import DomainRandomization
@@ -115,15 +115,18 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--instance-seed", type=int, default=0, help="benchmark instances (suite seed)")
     ap.add_argument("--seed", type=int, default=2000, help="view seed (training used >= 10000)")
     ap.add_argument("--worlds", default="home,shifted")
+    ap.add_argument("--fallback-below", type=float, default=0.8, help="the cautious row's fallback fitness")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     learned = LearnedPoseEstimator(args.regressor)
+    cautious = LearnedPoseEstimator(learned.model, LearnedPoseConfig(fallback_below=args.fallback_below))
     analytic = RegistrationPoseEstimator()
     estimators = {
         "registration only": lambda d, l: analytic.estimate(d, l).T_delta,
         "regressor only": lambda d, l: learned.regress(d, l, k=1)[0],
         "LearnedPoseEstimator (default)": lambda d, l: learned.estimate(d, l).T_delta,
+        f"... fallback also below fitness {args.fallback_below}": lambda d, l: cautious.estimate(d, l).T_delta,
         "FPFH + RANSAC + ICP (Open3D)": fpfh_ransac_icp,
     }
     sources = procedural_sources(args.n_per_category, seed=args.instance_seed, categories=CATEGORIES)

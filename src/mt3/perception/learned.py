@@ -78,12 +78,15 @@ class LearnedPoseConfig:
     refuse on the same evidence). ``fallback``: when the best refined hypothesis fails those
     thresholds, the registration search (``RegistrationPoseEstimator`` with the same config) runs on
     the same clouds and the better-overlapping answer is checked, so the estimator refuses no more
-    often than registration alone (the regressor has seen few viewpoints)."""
+    often than registration alone (the regressor has seen few viewpoints). ``fallback_below``: the
+    search also runs when the best overlap is below this fitness (though above the refusal
+    threshold), where a wrong proposal can still pass the check."""
 
     n_hypotheses: int = 2
     max_yaw_correction_deg: float = 10.0
     registration: RegistrationConfig = field(default_factory=RegistrationConfig)
     fallback: bool = True
+    fallback_below: float = 0.0
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -146,7 +149,8 @@ class LearnedPoseEstimator:
                 best = (fit, rmse, T)
         fit, rmse, T_delta = best  # type: ignore[misc]
         fell_back = False
-        if self.config.fallback and (fit < rc.min_fitness or rmse > rc.max_inlier_rmse):
+        doubtful = fit < max(rc.min_fitness, self.config.fallback_below) or rmse > rc.max_inlier_rmse
+        if self.config.fallback and doubtful:
             try:
                 alt = RegistrationPoseEstimator(rc).estimate(points_demo_world, points_live_world, rotation_center)
             except RegistrationFailed:
