@@ -26,7 +26,7 @@ ASSETS = Path(__file__).resolve().parent.parent / "assets"
 DEFAULT_ENCODER_PATH = ASSETS / "geometry_encoder.pt"
 DEFAULT_POSE_PATH = ASSETS / "pose_regressor.pt"
 #: Embedding-space name of the shipped encoder (other weights get a "-<sha1 of file>" suffix).
-NAME = "learned-occupancy-v1"
+NAME = "learned-occupancy-v2"
 
 
 def resample(points: np.ndarray, n: int, seed: int = 0) -> np.ndarray:
