@@ -12,7 +12,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from synthetic_rgbd import box_object, make_demo, make_observation  # noqa: E402
 
 from mt3 import MT3, DemoStore  # noqa: E402
-from mt3.errors import InvalidDemo, InvalidPointCloud  # noqa: E402
+from mt3.errors import InvalidDemo  # noqa: E402
 from mt3.eval.rollout import run_policy  # noqa: E402
 from mt3.geometry import se3  # noqa: E402
 from mt3.policies.base import Policy  # noqa: E402
@@ -173,6 +173,5 @@ def test_the_workspace_grows_with_the_demos_or_is_given(tmp_path: Path) -> None:
     given = Workspace((0.0, -1.0, -0.5), (1.5, 1.0, 1.0))
     fixed = MT3(DemoStore(tmp_path / "given"), workspace=given)
     fixed.add_demo(make_demo("open drawer", "drawer", DRAWER, T_DEMO))
-    assert fixed.workspace == given
-    with pytest.raises(InvalidPointCloud, match="workspace"):
-        fixed.add_demo(far)
+    fixed.add_demo(far)                                                   # embedded by its shape alone
+    assert fixed.workspace == given and fixed.store.encoder_names() == {fixed.encoder.name}

@@ -62,9 +62,13 @@ def test_shape_matters_at_the_same_place(enc):
     assert float(ref @ similar) > float(ref @ different) + 0.2
 
 
-def test_bad_input_raises(enc):
-    with pytest.raises(InvalidPointCloud, match="workspace"):
-        enc.encode(np.full((10, 3), 5.0, np.float32))
+def test_bad_input_raises_and_an_object_outside_the_workspace_is_its_shape(enc):
+    rng = np.random.default_rng(6)
+    pts = box_surface([0.08, 0.08, 0.1], [0.6, 0.0, -0.05], 2048, rng)
+    far = enc.encode(pts + np.array([3.0, 0.0, 0.0], np.float32))       # no point in the pose grid
+    shape_part = enc.encode(pts)[-enc.config.shape_cells ** 3:]
+    assert np.isclose(np.linalg.norm(far), 1.0, atol=1e-5) and not far[:-enc.config.shape_cells ** 3].any()
+    assert np.allclose(far[-enc.config.shape_cells ** 3:], shape_part / np.linalg.norm(shape_part), atol=1e-5)
     with pytest.raises(InvalidPointCloud):
         enc.encode(np.zeros((0, 3), np.float32))
     with pytest.raises(InvalidPointCloud):

@@ -118,18 +118,15 @@ class VoxelOccupancyEncoder:
         self.name = f"voxel-occupancy-v3-{digest}"
 
     def encode(self, points_world: np.ndarray) -> np.ndarray:
-        """(N, 3) world points -> (dim,) float32 unit vector. Raises InvalidPointCloud if none is in the workspace."""
+        """(N, 3) world points -> (dim,) float32 unit vector. An object outside the workspace has an
+        empty pose grid: its embedding is its shape alone (retrieval then ranks by shape)."""
         pts = pointcloud.validate_points(points_world, "points_world").astype(np.float64)
         pose = _soft_occupancy(pts, self._lo, self._cell, self._shape, self.config.sigma_cells)
-        if not pose.any():
-            raise InvalidPointCloud(
-                f"no point lies in the workspace lo={self.workspace.lo} hi={self.workspace.hi}; the object is "
-                "outside it (or the points are not in the world frame). Pass MT3 a Workspace that covers it, "
-                "or add a demo there")
         centre = pts.mean(axis=0) - self.config.shape_half_extent
         shape = _soft_occupancy(pts, centre, self._shape_cell, self._shape_grid, self.config.shape_sigma_cells)
         w = self.config.shape_weight
-        return np.concatenate([np.sqrt(1 - w) * pose, np.sqrt(w) * shape]).astype(np.float32)
+        out = np.concatenate([np.sqrt(1 - w) * pose, np.sqrt(w) * shape])
+        return (out / np.linalg.norm(out)).astype(np.float32)
 
 
 #: Encoders by name (learned encoders register themselves where they are defined).
