@@ -30,6 +30,7 @@ PARK_POSE = se3.make_4dof(0.2, 0.6, TABLE_HEIGHT + 0.6, 0.0)   # secondary objec
 REACH_SLACK = 0.03        # m the scripted EE keyframes may leave the task space by
 CLEARANCE = 0.012         # m between footprints
 TARGET_MARGIN = 0.04      # m of free table kept around the target for the gripper
+SCENE_TRIES = 5           # target poses tried before a scene that fits no minimum of distractors fails
 #: Distractors may also lie a little outside the task space (still on the table, in view).
 CLUTTER_XY_LO, CLUTTER_XY_HI = (0.33, -0.52), (0.95, 0.52)
 
@@ -198,19 +199,30 @@ class Task:
     def make_scene(self, rng: np.random.Generator) -> list[SceneObject]:
         """Target at a random pose, the secondary parked (moved into the gripper by make_episode),
         and 5-20 distractors that overlap neither the target's footprint nor each other (beyond the
-        minimum count, as many as fit around a large target)."""
-        T = self.sample_target_pose(rng)
+        minimum count, as many as fit around a large target; a target pose that leaves no room for
+        the minimum is redrawn, up to SCENE_TRIES times)."""
         cat = CATEGORIES[self.instance.category]
-        objects = [SceneObject(self.target, self.instance.builder(), T, free=cat.free, category=cat.name)]
-        if self.secondary is not None:
-            sec = CATEGORIES[self.secondary.category]
-            objects.append(SceneObject(self.secondary.category, self.secondary.builder(), PARK_POSE.copy(),
-                                       free=sec.free, category=sec.name))
-        center = (T @ np.array([*self.instance.footprint_center, 0.0, 1.0]))[:2]
+        for attempt in range(SCENE_TRIES):
+            T = self.sample_target_pose(rng)
+            objects = [SceneObject(self.target, self.instance.builder(), T, free=cat.free, category=cat.name)]
+            if self.secondary is not None:
+                sec = CATEGORIES[self.secondary.category]
+                objects.append(SceneObject(self.secondary.category, self.secondary.builder(), PARK_POSE.copy(),
+                                           free=sec.free, category=sec.name))
+            try:
+                return objects + self._distractors(T, rng)
+            except SimError:
+                if attempt == SCENE_TRIES - 1:
+                    raise
+
+    def _distractors(self, T_world_target: np.ndarray, rng: np.random.Generator) -> list[SceneObject]:
+        """5-20 distractors around the target at T_world_target; SimError when not even the minimum fits."""
+        center = (T_world_target @ np.array([*self.instance.footprint_center, 0.0, 1.0]))[:2]
         circles = [(center, self.instance.footprint_radius + TARGET_MARGIN)]
         n = int(rng.integers(self.distractors[0], self.distractors[1] + 1))
         lo, hi = np.array(CLUTTER_XY_LO), np.array(CLUTTER_XY_HI)
         kin = self._same_category_count(n, rng)
+        out = []
         for k in range(n):
             try:
                 inst, xy = self._place_distractor(k, rng, circles, lo, hi, same=k < kin)
@@ -219,10 +231,10 @@ class Task:
                     raise
                 break  # the table is full: a large target keeps the distractors that fit
             circles.append((xy, inst.footprint_radius))
-            objects.append(SceneObject(f"distractor_{k}", inst.builder(),
-                                       se3.make_4dof(xy[0], xy[1], TABLE_HEIGHT, rng.uniform(-np.pi, np.pi)),
-                                       free=True, category=inst.category))
-        return objects
+            out.append(SceneObject(f"distractor_{k}", inst.builder(),
+                                   se3.make_4dof(xy[0], xy[1], TABLE_HEIGHT, rng.uniform(-np.pi, np.pi)),
+                                   free=True, category=inst.category))
+        return out
 
     def _same_category_count(self, n: int, rng: np.random.Generator) -> int:
         """How many distractors are other instances of the target's category (free categories only)."""
