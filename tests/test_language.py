@@ -144,6 +144,7 @@ def test_simulated_commands_reach_their_skill_or_are_refused() -> None:
             except UnknownSkillError:
                 continue                          # refused: the robot does not move
             reached += got == name
+            assert got == name or REGISTRY[got].category == skill.category, (command, got, name)  # same object
     assert reached / total >= 0.85, f"{reached}/{total}"
 
 

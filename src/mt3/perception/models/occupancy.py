@@ -38,7 +38,7 @@ class OccupancyConfig:
 
     backbone: PointNet2Config = field(default_factory=small_backbone)
     embed_dim: int = 128
-    origin: tuple[float, float, float] = (0.625, 0.0, -0.10)  # task-space centre on the sim table
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)  # world point subtracted (checkpoints record theirs)
     extent: float = 0.45
     n_freqs: int = 6
     decoder_widths: tuple[int, ...] = (128, 128)
