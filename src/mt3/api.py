@@ -11,8 +11,6 @@ from __future__ import annotations
 import os
 from typing import Any
 
-import numpy as np
-
 from mt3.policies.base import Plan, PhasedPolicy
 from mt3.robot.protocol import Observation
 from mt3.robot.workspace import Workspace
@@ -65,10 +63,10 @@ def default_components(encoder: Any = None, estimator: Any = None, segmenter: An
     return {"encoder": encoder, "estimator": estimator, "segmenter": segmenter}
 
 
-def derived_workspace(store: Any, extra: list[np.ndarray] = ()) -> Workspace | None:
-    """The workspace of a store's demos: their object clouds' bounding box (and `extra` clouds'),
-    inflated by DEFAULT_MARGIN; None for an empty store and no extra clouds."""
-    clouds = [*store.clouds(), *extra]
+def derived_workspace(store: Any) -> Workspace | None:
+    """The workspace of a store's demos: their object clouds' bounding box inflated by
+    `mt3.robot.workspace.DEFAULT_MARGIN`; None for an empty store."""
+    clouds = list(store.clouds())
     return Workspace.from_points(clouds) if clouds else None
 
 
@@ -136,6 +134,7 @@ class MT3:
             raise RetrievalFailed("the demo store is empty; add demonstrations with MT3.add_demo(demo) first")
         return make_mt3_policy(self.store, encoder=self.encoder, estimator=self.estimator,
                                segmenter=self.segmenter, **self.options)
+
     def plan(self, observation: Observation, command: str) -> Plan:
         """The decision for `command` in this observation (retrieved demo, T_delta, alignment pose); nothing moves.
 
