@@ -222,7 +222,6 @@ def test_rigid_library_size():
     assert all(CATEGORIES[n].n_instances >= 7 for n in TABLE)
 
 
-@pytest.mark.xfail(strict=False, reason="articulated/special categories land separately")
 def test_registry_has_sixty_categories_and_four_hundred_instances():
     assert len(CATEGORIES) >= 60
     assert sum(c.n_instances for c in CATEGORIES.values()) >= 400
