@@ -53,6 +53,21 @@ def _csv(value: Optional[str]) -> Optional[tuple[str, ...]]:
     return tuple(v.strip() for v in value.split(",") if v.strip()) if value else None
 
 
+def _floats(text: Optional[str], n: int, option: str) -> Optional[tuple[float, ...]]:
+    """"a,b,c" -> (a, b, c) with exactly n numbers, or None; a ConfigError names the option otherwise."""
+    if text is None:
+        return None
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != n:
+        from mt3.errors import ConfigError
+
+        raise ConfigError(f"{option} takes {n} comma-separated numbers, got {text!r}")
+    return values
+
+
 @app.command()
 def bench(
     suite: str = typer.Option("quick", help="Preset: quick (default, <= 10 min), standard, controlled (yaw ±180°)."),
@@ -71,6 +86,7 @@ def bench(
     checkpoint: list[str] = typer.Option([], help="METHOD=DIR of a trained BC policy (repeatable)."),
     encoder: Optional[str] = typer.Option(None, help="Geometry encoder of the retrieving methods: voxel or learned (default: mt3.api's)."),
     estimator: Optional[str] = typer.Option(None, help="Pose estimator of mt3 and ret-bc: registration or learned (default: mt3.api's)."),
+    world_shift: Optional[str] = typer.Option(None, help="X,Y,Z,YAW_DEG: the methods see the robot, camera and demos in a world frame moved by this."),
 ) -> None:
     """Record one demo per task, teach MT3 (and any other method), evaluate on fresh scenes, write a report."""
     from mt3.eval.runner import preset, run_bench
@@ -81,7 +97,7 @@ def bench(
                         yaw_range_deg=yaw, seed=seed, out=out, depth_noise=depth_noise, max_steps=max_steps,
                         perturb_grasp=perturb_grasp,
                         checkpoints=dict(c.split("=", 1) for c in checkpoint) or None, encoder=encoder,
-                        estimator=estimator)
+                        estimator=estimator, world_shift=_floats(world_shift, 4, "--world-shift"))
         run_dir = run_bench(config, progress=rich_progress)
     except MT3Error as exc:
         _fail(exc)

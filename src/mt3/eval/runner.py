@@ -20,6 +20,7 @@ from mt3.api import (DEFAULT_ENCODER, DEFAULT_ESTIMATOR, ENCODER_CHOICES, ESTIMA
                      derived_workspace, embed_store)
 from mt3.config import plain_fields
 from mt3.errors import ConfigError, SimError
+from mt3.eval.frames import ShiftedRobot, shifted_demo, world_shift
 from mt3.eval.attribution import Truth, attribute
 from mt3.eval.rollout import run_policy
 from mt3.eval.report import write_report
@@ -53,6 +54,7 @@ class BenchConfig:
     checkpoints: dict[str, str] = field(default_factory=dict)  # BC method -> trained checkpoint dir
     encoder: str = DEFAULT_ENCODER  # geometry encoder of every retrieving method (mt3.api.ENCODER_CHOICES)
     estimator: str = DEFAULT_ESTIMATOR  # pose estimator of MT3 and Ret-BC (mt3.api.ESTIMATOR_CHOICES)
+    world_shift: tuple[float, float, float, float] | None = None  # (x, y, z m, yaw deg): see mt3.eval.frames
 
     def __post_init__(self) -> None:
         plain_fields(self)
@@ -69,6 +71,10 @@ class BenchConfig:
             self.skills = tuple(self.skills)
         if self.indices is not None:
             self.indices = tuple(self.indices)
+        if self.world_shift is not None:
+            self.world_shift = tuple(float(v) for v in self.world_shift)
+            if len(self.world_shift) != 4:
+                raise ConfigError(f"BenchConfig.world_shift is (x, y, z, yaw_deg), got {self.world_shift}")
         for key, choices in (("encoder", ENCODER_CHOICES), ("estimator", ESTIMATOR_CHOICES)):
             if getattr(self, key) not in choices:
                 raise ConfigError(f"BenchConfig.{key}={getattr(self, key)!r}; choose one of {', '.join(choices)}")
@@ -107,9 +113,10 @@ ProgressFn = Callable[[str, int], Any]  # (phase description, total) -> context 
 
 
 def record_demos(suite, tasks, store, demos_per_task: int, attempts: int, advance: Callable[[], None],
-                 depth_noise: bool = True) -> list[dict]:
+                 depth_noise: bool = True, T_new_world: np.ndarray | None = None) -> list[dict]:
     """Record `demos_per_task` scripted demos per task (retrying rejected scenes) into `store`, not yet
-    embedded: the encoder's workspace comes from all of them (`embed_store`, or `MT3(store)`)."""
+    embedded: the encoder's workspace comes from all of them (`embed_store`, or `MT3(store)`).
+    With `T_new_world` the demos are stored in that frame (`mt3.eval.frames`)."""
     from mt3.tasks.demonstrator import record_demo
 
     log = []
@@ -122,7 +129,7 @@ def record_demos(suite, tasks, store, demos_per_task: int, attempts: int, advanc
                 except SimError as exc:  # rejected, or a scene that could not be built: next scene
                     log.append({"task": task.id, "demo": k, "attempt": attempt, "rejected": str(exc)})
                     continue
-                demo_id = store.add(demo)
+                demo_id = store.add(demo if T_new_world is None else shifted_demo(demo, T_new_world))
                 log.append({"task": task.id, "demo": k, "attempt": attempt, "id": demo_id})
                 break
             advance()
@@ -142,8 +149,9 @@ def _truth_of_demo(store, demo_id: str | None) -> tuple[Truth | None, np.ndarray
 
 
 def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps: int,
-                     depth_noise: bool = True) -> dict[str, Any]:
-    """Run evaluation rollout k of `task` with `policy`; return the episode record."""
+                     depth_noise: bool = True, T_new_world: np.ndarray | None = None) -> dict[str, Any]:
+    """Run evaluation rollout k of `task` with `policy`; return the episode record. With `T_new_world`
+    the policy sees the robot in that frame (`mt3.eval.frames.ShiftedRobot`); the record's poses too."""
     from mt3.sim.objects.base import instance_seed
     from mt3.tasks.episode import make_episode
 
@@ -157,9 +165,11 @@ def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps:
             if attempt == SCENE_ATTEMPTS - 1:
                 raise
     try:
+        G = np.eye(4) if T_new_world is None else T_new_world
         gt = task.ground_truth(episode.world)
-        live = Truth(task.skill.name, task.instance.category, task.instance.id, gt["T_world_obj"])
-        rollout = run_policy(policy, episode.robot, episode.command, max_steps=max_steps)
+        live = Truth(task.skill.name, task.instance.category, task.instance.id, G @ gt["T_world_obj"])
+        robot = episode.robot if T_new_world is None else ShiftedRobot(episode.robot, T_new_world)
+        rollout = run_policy(policy, robot, episode.command, max_steps=max_steps)
         success = episode.settle_and_check() and rollout.completed
     finally:
         episode.world.close()
@@ -198,10 +208,11 @@ def run_bench(config: BenchConfig, progress: ProgressFn | None = None) -> Path:
             shutil.rmtree(run_dir / stale)
     run_dir.mkdir(parents=True, exist_ok=True)
     store = DemoStore(run_dir / "store")
+    T_new_world = None if config.world_shift is None else world_shift(*config.world_shift)
     started = time.time()
     with progress("recording demos", len(seen) * config.demos_per_task) as bar:
         demo_log = record_demos(suite, seen, store, config.demos_per_task, config.demo_attempts, bar.advance,
-                                config.depth_noise)
+                                config.depth_noise, T_new_world)
     workspace = derived_workspace(store)   # the methods see the demos' workspace, not the simulator's
     if workspace is None:
         raise ConfigError("no scripted demo succeeded, so there is nothing to teach; see the demo log")
@@ -221,7 +232,7 @@ def run_bench(config: BenchConfig, progress: ProgressFn | None = None) -> Path:
             for task in suite:
                 for k in range(config.rollouts):
                     records.append(evaluate_episode(policy, method, suite, task, k, store, config.max_steps,
-                                                    config.depth_noise))
+                                                    config.depth_noise, T_new_world))
                     bar.advance()
     meta = {**config.to_dict(), "demos": demo_log, "n_demos": len(store), "wall_time_s": time.time() - started,
             "workspace": workspace.to_dict()}
