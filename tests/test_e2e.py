@@ -24,3 +24,22 @@ def test_mt3_learns_two_skills_from_one_demo_each(tmp_path):
     report = (run_dir / "report.md").read_text()
     assert "| mt3 |" in report and (run_dir / "success_by_macro.png").exists()
     assert "## Seeds" in report and all(len(e["seeds"]["scene"]) == 3 for e in episodes)
+
+
+def test_a_shifted_world_run_is_explained_in_its_own_frame(tmp_path):
+    """`mt3 bench --world-shift`: the demos, the workspace and the decision live in the moved frame,
+    the task still succeeds, and `mt3 explain` renders the episode in that frame."""
+    import numpy as np
+
+    from mt3.eval.explain import explain_episode
+
+    config = BenchConfig(name="shifted", skills=("pick up mug",), n_instances=1, rollouts=1, out=str(tmp_path),
+                         seed=0, world_shift=(1.3, -0.8, 0.45, 90.0))
+    run_dir = run_bench(config)
+    results = json.loads((run_dir / "results.json").read_text())
+    (episode,) = results["episodes"]
+    assert episode["success"], (episode["failure"], episode["error"])
+    lo = np.asarray(results["config"]["workspace"]["lo"])
+    assert lo[2] > 0.0 and lo[0] > 0.6     # the derived workspace sits where the moved world puts the table
+    paths = explain_episode(run_dir, 0)
+    assert [p.name for p in paths] == ["scene_vs_demo.png", "registration.png", "trajectory.png"]

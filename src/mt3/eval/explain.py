@@ -54,9 +54,10 @@ def explain_episode(run: Path, index: int, out: Path | None = None) -> list[Path
     import matplotlib.pyplot as plt
 
     from mt3.data.store import DemoStore
+    from mt3.eval.frames import shifted_observation, world_shift
     from mt3.eval.runner import EVAL_STREAM
     from mt3.tasks.episode import make_episode
-from mt3.tasks.suite import SuiteConfig, TaskSuite
+    from mt3.tasks.suite import SuiteConfig, TaskSuite
 
     run = Path(run)
     config, record = _load_episode(run, index)
@@ -71,6 +72,8 @@ from mt3.tasks.suite import SuiteConfig, TaskSuite
         obs = episode.world.capture()
     finally:
         episode.world.close()
+    if config.get("world_shift"):   # the run's methods saw this world frame (mt3.eval.frames)
+        obs = shifted_observation(obs, world_shift(*config["world_shift"]))
     demo = DemoStore(run / "store", create=False).get(plan["demo_id"])
     out = Path(out) if out is not None else run / "explain" / str(index)
     out.mkdir(parents=True, exist_ok=True)

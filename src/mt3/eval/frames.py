@@ -38,12 +38,16 @@ class ShiftedRobot:
         self.robot.gripper(command)
 
     def capture(self) -> Observation:
-        obs = self.robot.capture()
-        return dataclasses.replace(obs, T_world_cam=self.G @ obs.T_world_cam, T_world_ee=self.G @ obs.T_world_ee)
+        return shifted_observation(self.robot.capture(), self.G)
 
     def plan_to(self, T_world_ee: np.ndarray) -> MotionReport:
         report = self.robot.plan_to(self.G_inv @ T_world_ee)
         return dataclasses.replace(report, T_world_ee_reached=self.G @ report.T_world_ee_reached)
+
+
+def shifted_observation(obs: Observation, T_new_world: np.ndarray) -> Observation:
+    """The observation's camera and end-effector poses in the new frame (images unchanged)."""
+    return dataclasses.replace(obs, T_world_cam=T_new_world @ obs.T_world_cam, T_world_ee=T_new_world @ obs.T_world_ee)
 
 
 def shifted_demo(demo: Any, T_new_world: np.ndarray) -> Any:
