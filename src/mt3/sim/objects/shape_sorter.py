@@ -136,7 +136,7 @@ def build_block(body: mujoco.MjsBody, prefix: str, p: BlockParams) -> None:
 
 
 def sample_receptacle(height: tuple[float, float], floor: float):
-    """A receptacle sampler; its hole is a placeholder square until `fitted_to` a block."""
+    """A receptacle sampler with a 16 mm square hole; the insert family refits the hole to its held block (`fitted_to`)."""
     def sample(rng: np.random.Generator) -> ReceptacleParams:
         return ReceptacleParams(outer_half=float(rng.uniform(0.05, 0.07)), height=float(rng.uniform(*height)),
                                 floor=floor, hole=tuple(map(tuple, outline("square", 0.016))),

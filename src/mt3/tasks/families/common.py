@@ -102,5 +102,12 @@ class Monitor:
         raise NotImplementedError
 
 
+def monitor_reached(attr: str, threshold: float):
+    """A success predicate: the episode's monitor's `attr` (cycles, best dwell, passes, ...) reached `threshold`."""
+    def success(world, ctx) -> bool:
+        return bool(ctx.monitor is not None and getattr(ctx.monitor, attr) >= threshold)
+    return success
+
+
 __all__ = ["item", "rel", "point", "upright", "contacts", "touched_geoms", "held", "still", "pick_and_lift",
-           "carry", "Monitor", "FAST", "SLOW"]
+           "carry", "Monitor", "monitor_reached", "FAST", "SLOW"]

@@ -12,8 +12,8 @@ import numpy as np
 
 from mt3.geometry import se3
 from mt3.tasks import predicates as P
-from mt3.tasks.families.common import Monitor, carry, point
-from mt3.tasks.family import FAST, SLOW, Family, SkillContext
+from mt3.tasks.families.common import Monitor, carry, monitor_reached, point
+from mt3.tasks.family import FAST, SLOW, Family
 
 REACH = 0.01   # m tip-to-wick
 DWELL = 1.0    # s
@@ -45,12 +45,8 @@ def demo(candle, lighter, _skill=None):
     return carry(poses, lighter.grasp_pose, [FAST, FAST, SLOW, FAST], [0.0, 0.0, DEMO_DWELL, 0.2])
 
 
-def success(world, ctx: SkillContext) -> bool:
-    return bool(ctx.monitor is not None and ctx.monitor.best >= DWELL)
-
-
 FAMILIES = (
-    Family("light", "light", demo, success,
+    Family("light", "light", demo, monitor_reached("best", DWELL),
            ("light the {target} with the {secondary}", "use the {secondary} to light the {target}",
             "hold the {secondary} to the {target}'s wick", "light the {target}"),
            secondary_grasp=lambda lighter: lighter.grasp_pose, monitor=TipAtWick,

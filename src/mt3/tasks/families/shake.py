@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from mt3.tasks import predicates as P
-from mt3.tasks.families.common import Monitor
-from mt3.tasks.family import CLOSED, Family, Keyframe, SkillContext, shift, up
+from mt3.tasks.families.common import Monitor, monitor_reached
+from mt3.tasks.family import CLOSED, Family, Keyframe, shift, up
 
 AMPLITUDE = 0.04   # m (half the peak-to-peak swing)
 CYCLES = 3
@@ -56,12 +56,8 @@ def demo(p, _secondary=None, _skill=None):
     return keys + [Keyframe(top, CLOSED, SPEED, 0.3)]
 
 
-def success(world, ctx: SkillContext) -> bool:
-    return bool(ctx.monitor is not None and ctx.monitor.cycles >= CYCLES)
-
-
 FAMILIES = (
-    Family("shake", "shake", demo, success,
+    Family("shake", "shake", demo, monitor_reached("cycles", CYCLES),
            ("shake the {target}", "pick up the {target} and shake it", "give the {target} a good shake",
             "shake the {target} back and forth"),
            monitor=SwingCounter, targets=frozenset({"graspable"})),

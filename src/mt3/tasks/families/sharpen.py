@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from mt3.geometry import se3, so3
-from mt3.tasks.families.common import Monitor, carry, rel, upright
-from mt3.tasks.family import FAST, Family, SkillContext
+from mt3.tasks.families.common import Monitor, carry, monitor_reached, rel, upright
+from mt3.tasks.family import FAST, Family
 
 INSERT = 0.015                 # m the tip must be below the hole's top
 TURN = np.pi                   # rad
@@ -54,12 +54,8 @@ def demo(s, pencil, _skill=None):
     return carry(poses, pencil.work_grasp, speeds)
 
 
-def success(world, ctx: SkillContext) -> bool:
-    return bool(ctx.monitor is not None and ctx.monitor.best >= TURN)
-
-
 FAMILIES = (
-    Family("sharpen", "sharpen", demo, success,
+    Family("sharpen", "sharpen", demo, monitor_reached("best", TURN),
            ("sharpen the {secondary} with the {target}", "sharpen the {secondary} in the {target}",
             "put the {secondary} in the {target} and turn it", "twist the {secondary} in the {target} to sharpen it"),
            secondary_grasp=lambda pencil: pencil.hold_pose, monitor=TurnInHole),

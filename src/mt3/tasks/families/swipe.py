@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from mt3.geometry import se3, so3
-from mt3.tasks.families.common import Monitor, carry, rel
-from mt3.tasks.family import FAST, SLOW, Family, SkillContext
+from mt3.tasks.families.common import Monitor, carry, monitor_reached, rel
+from mt3.tasks.family import FAST, SLOW, Family
 
 DEPTH = 0.009   # m of card below the reader's top during the demonstration
 
@@ -53,12 +53,8 @@ def demo(r, card, _skill=None):
     return carry(poses, card.work_grasp, [FAST, SLOW, 0.05, FAST], [0.0, 0.0, 0.1, 0.2])
 
 
-def success(world, ctx: SkillContext) -> bool:
-    return bool(ctx.monitor is not None and ctx.monitor.passes >= 1)
-
-
 FAMILIES = (
-    Family("swipe", "swipe", demo, success,
+    Family("swipe", "swipe", demo, monitor_reached("passes", 1),
            ("swipe the {secondary} through the {target}", "swipe the {secondary} on the {target}",
             "run the {secondary} through the {target}'s slot", "slide the {secondary} through the {target}"),
            secondary_grasp=lambda card: card.hold_pose, monitor=SlotPass),
