@@ -32,3 +32,8 @@ def test_report_files(tmp_path):
     assert json.loads(paths["results"].read_text())["summary"]["mtact"]["overall"]["successes"] == 3
     assert paths["plot"].stat().st_size > 1000
     assert "pose estimation" in render_markdown(_records(), {})
+
+
+def test_the_report_names_its_privileged_inputs():
+    text = render_markdown(_records(), {"suite": {}, "encoder": "voxel", "estimator": "learned"})
+    assert "Privileged inputs" in text and "segmentation mask" in text and "collision geometry" in text

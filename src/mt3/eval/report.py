@@ -75,7 +75,9 @@ def render_markdown(records: list[dict[str, Any]], config: dict[str, Any]) -> st
         + (f" Perception: {config['encoder']} encoder, {config['estimator']} pose estimator." if "estimator" in config else "")
         + (f" Workspace (derived from the demos, world frame, m): lo {_xyz(config['workspace']['lo'])}, "
            f"hi {_xyz(config['workspace']['hi'])}." if "workspace" in config else "")
-        + (_fallbacks(records) if config.get("estimator") == "learned" else ""),
+        + (_fallbacks(records) if config.get("estimator") == "learned" else "")
+        + " Privileged inputs (simulator ground truth; no learned alternative yet): the target's segmentation"
+          " mask, and the planner's collision geometry of every object, occluded ones included.",
         "",
         "Success rates are percentages with 95% Wilson intervals and (successes/episodes).",
         "",
