@@ -45,6 +45,10 @@ class RetrievalFailed(MT3Error):
     """Retrieval found no usable demonstration (for example no demo of the skill)."""
 
 
+class InvalidObservation(MT3Error, ValueError):
+    """An Observation (or one of its arrays) has the wrong shape, dtype or non-finite values."""
+
+
 class SegmentationFailed(MT3Error):
     """The target object could not be segmented in the observation."""
 

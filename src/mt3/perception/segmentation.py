@@ -73,3 +73,13 @@ class GroundTruthSegmenter:
 
 #: Segmenters by name; real-model segmenters register themselves here.
 SEGMENTERS: dict[str, Callable[..., Segmenter]] = {"ground-truth": GroundTruthSegmenter}
+
+
+def _grounding_dino_sam(**kwargs) -> Segmenter:
+    """Lazy factory: imports mt3.perception.open_vocab (and transformers, on first segment) only when used."""
+    from mt3.perception.open_vocab import GroundingDinoSamSegmenter
+
+    return GroundingDinoSamSegmenter(**kwargs)
+
+
+SEGMENTERS["grounding-dino-sam"] = _grounding_dino_sam
