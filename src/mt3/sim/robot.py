@@ -1,5 +1,6 @@
 """`SimRobot`: the `mt3.robot.Robot` protocol on a `SimWorld` (30 Hz servo by mink IK into joint
-position actuators, Robotiq open/close, head-camera capture, OMPL planning with MuJoCo collisions).
+position actuators, Robotiq open/close, head-camera capture, OMPL planning with MuJoCo collisions
+against the simulator's geometry or against what the head camera sees, `mt3.sim.observed_scene`).
 """
 from __future__ import annotations
 
@@ -10,11 +11,13 @@ import time
 import mujoco
 import numpy as np
 
-from mt3.errors import IKFailed, PlanningFailed
+from mt3.errors import ConfigError, IKFailed, PlanningFailed, SimError
 from mt3.robot.ik import DifferentialIK, IKConfig
 from mt3.robot.planning import PlannerConfig, ValidityFn, plan
 from mt3.robot.protocol import GripperCommand, MotionReport, Observation
 from mt3.sim import assets
+from mt3.sim.observed_scene import (ObservedScene, ObservedSceneConfig, VoxelPools, add_voxel_pools,
+                                    check_planning_scene, observe)
 from mt3.sim.world import SimWorld
 
 TCP_SITE = f"{assets.GRIPPER_PREFIX}tcp"
@@ -30,40 +33,89 @@ def _ik_model() -> mujoco.MjModel:
     return assets.arm_spec().compile()
 
 
-def _planning_model(world: SimWorld) -> mujoco.MjModel:
+def _planning_model(world: SimWorld, observed: ObservedSceneConfig | None = None) -> mujoco.MjModel:
     """A copy of the world model whose collision bits only generate robot contacts: arm-arm,
-    arm-gripper, arm-scene and gripper-scene (no gripper-internal, no scene-scene pairs)."""
-    model = copy.copy(world.model)
-    body = model.geom_bodyid
-    colliding = (model.geom_contype != 0) | (model.geom_conaffinity != 0)
+    arm-gripper, arm-scene and gripper-scene (no gripper-internal, no scene-scene pairs).
+
+    With `observed`, the copy is compiled from the world's spec with the voxel pools of
+    `mt3.sim.observed_scene` appended, and of the scene only the known table and floor keep their
+    collision geometry: every object's own geoms collide with nothing."""
+    if observed is None:
+        model = copy.copy(world.model)
+    else:
+        if world.spec is None:
+            raise ConfigError("observed planning compiles a copy of the world's MjSpec; build the world "
+                              "with mt3.sim.world.build_world (or pass spec= to SimWorld)")
+        spec = world.spec.copy()
+        add_voxel_pools(spec, observed)
+        model = spec.compile()
+        if (model.nq != world.model.nq + 7
+                or not np.array_equal(model.geom_bodyid[:world.model.ngeom], world.model.geom_bodyid)):
+            raise SimError("the world's spec no longer compiles to the world's model; rebuild the world")
+    n = world.model.ngeom   # the world's own geoms come first; pool geoms keep their compiled bits
+    body = model.geom_bodyid[:n]
+    contype, conaffinity = model.geom_contype[:n], model.geom_conaffinity[:n]
+    colliding = (contype != 0) | (conaffinity != 0)
     arm = colliding & world.robot_bodies[body] & ~world.gripper_bodies[body]
     grip = colliding & world.gripper_bodies[body]
     scene = colliding & ~world.robot_bodies[body]
-    model.geom_contype[arm], model.geom_conaffinity[arm] = 1, 1 | 2 | 4
-    model.geom_contype[grip], model.geom_conaffinity[grip] = 2, 4
-    model.geom_contype[scene], model.geom_conaffinity[scene] = 4, 0
+    contype[arm], conaffinity[arm] = 1, 1 | 2 | 4
+    contype[grip], conaffinity[grip] = 2, 4
+    contype[scene], conaffinity[scene] = 4, 0
+    if observed is not None:
+        known = (body == 0) | (body == world.model.body("table").id)   # floor and table
+        contype[scene & ~known], conaffinity[scene & ~known] = 0, 0
+    # MuJoCo first filters by body bits (the OR of a body's compiled geom bits): let every body with
+    # a colliding geom pass that prefilter with any role, so the geom bits above alone decide.
+    has = np.zeros(world.model.nbody, bool)
+    has[body[colliding]] = True
+    model.body_contype[:world.model.nbody][has] = 1 | 2 | 4
+    model.body_conaffinity[:world.model.nbody][has] = 1 | 2 | 4
     return model
 
 
 class SimRobot:
-    """Robot protocol over a SimWorld. Poses are T_world_ee of the tool centre point site."""
+    """Robot protocol over a SimWorld. Poses are T_world_ee of the tool centre point site.
+
+    planning_scene: what `plan_to` collides with. "truth": the simulator's geometry of every object,
+    occluded ones included (privileged). "observed": a fresh head-camera depth frame at each plan,
+    voxelised (`mt3.sim.observed_scene`, settings `observed`), plus the known table and floor; a held
+    object the camera does not see enough of keeps its true shape, attached to the gripper.
+    """
 
     control_hz: float = 30.0
 
     def __init__(self, world: SimWorld, *, ik_config: IKConfig | None = None,
-                 planner_config: PlannerConfig | None = None, seed: int = 0):
+                 planner_config: PlannerConfig | None = None, seed: int = 0,
+                 planning_scene: str = "truth", observed: ObservedSceneConfig | None = None):
         self.world = world
         self.ik = DifferentialIK(_ik_model(), TCP_SITE, assets.ARM_JOINTS,
                                  posture=assets.READY_QPOS, config=ik_config)
         self.planner_config = planner_config or PlannerConfig(rate_hz=self.control_hz)
         self.rng = np.random.default_rng(seed)
-        self._plan_model = _planning_model(world)
+        self.planning_scene = check_planning_scene(planning_scene)
+        self.observed = None
+        if self.planning_scene == "observed":
+            if world._renderer is None:
+                raise ConfigError("planning_scene='observed' needs the head camera; build the world with render=True")
+            self.observed = observed or ObservedSceneConfig()
+        self._plan_model = _planning_model(world, self.observed)
         self._scratch = mujoco.MjData(self._plan_model)
-        bodies = world.model.geom_bodyid
-        self._robot_geom0 = world.robot_bodies[bodies]
-        self._gripper_geom0 = world.gripper_bodies[bodies]
+        self._pools = None if self.observed is None else VoxelPools(self._plan_model, self.observed)
+        self._scene_rng = np.random.default_rng([seed, 1])   # depth noise of the planner's frames
+        #: The obstacles of the last observed-mode plan (None in truth mode).
+        self.last_scene: ObservedScene | None = None
+        robot = np.zeros(self._plan_model.nbody, bool)
+        grip = robot.copy()
+        robot[:world.model.nbody], grip[:world.model.nbody] = world.robot_bodies, world.gripper_bodies
+        if self._pools is not None:   # held boxes play the gripper's role, like a held object
+            robot[self._pools.held_bodies] = grip[self._pools.held_bodies] = True
+        bodies = self._plan_model.geom_bodyid
+        self._robot_geom0, self._gripper_geom0 = robot[bodies], grip[bodies]
         self._robot_geom, self._gripper_geom = self._robot_geom0, self._gripper_geom0
-        self._bits = (self._plan_model.geom_contype.copy(), self._plan_model.geom_conaffinity.copy())
+        n = world.model.ngeom
+        self._bits = (self._plan_model.geom_contype[:n].copy(), self._plan_model.geom_conaffinity[:n].copy())
+        self._colliding = (world.model.geom_contype != 0) | (world.model.geom_conaffinity != 0)
         self._held: list[tuple[int, np.ndarray]] = []
         self._n_plans = 0
 
@@ -123,7 +175,8 @@ class SimRobot:
         m, d = self._plan_model, self._scratch
         d.qpos[self.world.arm_qpos_adr] = q
         mujoco.mj_kinematics(m, d)
-        if self._held:
+        carry = self._pools is not None and self._pools.n_held > 0
+        if self._held or carry:
             tcp = self.world.tcp_site
             T_world_ee = np.eye(4)
             T_world_ee[:3, :3] = d.site_xmat[tcp].reshape(3, 3)
@@ -133,40 +186,50 @@ class SimRobot:
                 quat = np.empty(4)
                 mujoco.mju_mat2Quat(quat, T[:3, :3].reshape(-1))
                 d.qpos[adr:adr + 3], d.qpos[adr + 3:adr + 7] = T[:3, 3], quat
+            if carry:
+                self._pools.carry(d, T_world_ee)
             mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
         return self._contact_pairs(d)
 
-    def _attach_held_objects(self) -> None:
-        """Objects pinched by both fingers move with the gripper while planning: they get the
-        gripper's collision role (checked against the arm and the scene, not the fingers)."""
+    def _attach_held_objects(self, names: list[str]) -> None:
+        """The named held objects move with the gripper while planning, with their true shape: they
+        get the gripper's collision role (checked against the arm and the scene, not the fingers)."""
         w, m = self.world, self._plan_model
-        m.geom_contype[:], m.geom_conaffinity[:] = self._bits
+        n = w.model.ngeom
+        m.geom_contype[:n], m.geom_conaffinity[:n] = self._bits
         self._robot_geom, self._gripper_geom = self._robot_geom0, self._gripper_geom0
         self._held = []
         T_ee_world = np.linalg.inv(w.T_world_ee)
-        for name, obj in w.objects.items():
-            if not obj.free or not w.grasped(name):
-                continue
+        for name in names:
             body = w.model.body(name).id
             adr = w.model.jnt_qposadr[w.model.body_jntadr[body]]
             self._held.append((adr, T_ee_world @ w.object_pose(name)))
-            geoms = w.subtree_bodies(name)[w.model.geom_bodyid] & (self._bits[0] != 0)
+            geoms = np.zeros(m.ngeom, bool)
+            geoms[:n] = w.subtree_bodies(name)[w.model.geom_bodyid] & self._colliding
             m.geom_contype[geoms], m.geom_conaffinity[geoms] = 2, 4
             self._robot_geom = self._robot_geom | geoms
             self._gripper_geom = self._gripper_geom | geoms
 
     def validity_checker(self) -> ValidityFn:
-        """is_valid(q (7,)) for the current world state. Held objects move with the gripper.
-        Contacts already present at the start (a finger resting on a handle) stay allowed as
-        long as they get no deeper than at the start plus ALLOWED_EXTRA_DEPTH."""
-        d = self._scratch
-        self._plan_model.body_pos[:] = self.world.model.body_pos  # welded objects may have moved
-        self._plan_model.body_quat[:] = self.world.model.body_quat
-        d.qpos[:] = self.world.data.qpos
+        """is_valid(q (7,)) for the current world state (objects pinched by both fingers count as
+        held and move with the gripper). In observed mode the scene is rebuilt from a fresh
+        head-camera frame first (`last_scene`). Contacts already present at the start (a finger
+        resting on a handle, or on a voxel of it) stay allowed as long as they get no deeper than
+        at the start plus ALLOWED_EXTRA_DEPTH."""
+        d, w = self._scratch, self.world
+        nbody = w.model.nbody
+        self._plan_model.body_pos[:nbody] = w.model.body_pos  # welded objects may have moved
+        self._plan_model.body_quat[:nbody] = w.model.body_quat
+        d.qpos[:w.model.nq] = w.data.qpos
         d.qvel[:] = 0.0
-        self._attach_held_objects()
-        allowed = self._collisions_at(self.world.arm_qpos())
+        held = [name for name, obj in w.objects.items() if obj.free and w.grasped(name)]
+        if self._pools is not None:
+            self.last_scene = observe(w, held, self.observed, self._scene_rng)
+            self._pools.place(self.last_scene)
+            held = list(self.last_scene.held_unseen)
+        self._attach_held_objects(held)
+        allowed = self._collisions_at(w.arm_qpos())
 
         def is_valid(q: np.ndarray) -> bool:
             for pair, depth in self._collisions_at(q).items():

@@ -51,8 +51,11 @@ class SimWorld:
 
     def __init__(self, model: mujoco.MjModel, *, objects: list[SceneObject], seed: int = 0,
                  depth_noise: bool = False, render: bool = True,
-                 camera: CameraConfig | None = None):
+                 camera: CameraConfig | None = None, spec: mujoco.MjSpec | None = None):
         self.model = model
+        #: The spec `model` was compiled from (None if unknown): planners compile copies of it
+        #: with extra collision geometry (`mt3.sim.observed_scene`).
+        self.spec = spec
         self.data = mujoco.MjData(model)
         self.objects = {o.name: o for o in objects}
         self.seed = int(seed)
@@ -315,6 +318,17 @@ class SimWorld:
                            T_world_ee=self.T_world_ee, gripper=self.gripper_state, masks=masks,
                            timestamp=float(self.data.time))
 
+    def depth_and_geom_ids(self, rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Head-camera depth (H, W) float32 m (0 = no return; with the world's depth noise, drawn
+        from `rng`, default `world.rng`) and the geom id rendered at each pixel (H, W) int32
+        (-1 = none), from the same view."""
+        if self._renderer is None:
+            raise SimError("this world was built with render=False; rebuild with render=True")
+        depth = self._renderer.depth(self.data)
+        if self.depth_noise is not None:
+            depth = self.depth_noise.apply(depth, self.rng if rng is None else rng)
+        return depth, self._renderer.geom_ids(self.data)
+
     def hidden_fraction(self, label: str) -> float:
         """Share of object `label`'s head-camera pixels that distractors hide (0 when it is not in
         view at all)."""
@@ -351,4 +365,4 @@ def build_world(objects: list[SceneObject], *, seed: int = 0, depth_noise: bool 
     except ValueError as exc:
         raise SimError(f"MuJoCo could not compile the scene: {exc}") from exc
     return SimWorld(model, objects=objects, seed=seed, depth_noise=depth_noise, render=render,
-                    camera=config.camera)
+                    camera=config.camera, spec=spec)

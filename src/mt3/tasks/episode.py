@@ -65,11 +65,12 @@ def perturbed_grasp(T_obj_tcp: np.ndarray, rng: np.random.Generator) -> np.ndarr
 
 
 def make_episode(task: Task, rng: np.random.Generator, render: bool = True, depth_noise: bool = False,
-                 phrasing: int | None = None) -> Episode:
+                 phrasing: int | None = None, planning_scene: str = "truth") -> Episode:
     """Build the scene, reset the robot to home, set initial joints, grasp the secondary, settle.
 
     phrasing: index of the command among the skill's phrasings; None draws one from `rng`
-    (demonstrations pass 0, the first phrasing)."""
+    (demonstrations pass 0, the first phrasing). planning_scene: what the robot's `plan_to`
+    collides with, "truth" or "observed" (`mt3.sim.robot.SimRobot`; observed needs render)."""
     for _ in range(SCENE_TRIES):
         objects = task.make_scene(rng)
         world = build_world(objects, seed=int(rng.integers(2**31)), depth_noise=depth_noise, render=render)
@@ -80,7 +81,7 @@ def make_episode(task: Task, rng: np.random.Generator, render: bool = True, dept
     else:
         raise SimError(f"task {task.id}: distractors hid > {MAX_HIDDEN:.0%} of the target in "
                        f"{SCENE_TRIES} scenes; lower SuiteConfig.distractors")
-    robot = SimRobot(world, seed=int(rng.integers(2**31)))
+    robot = SimRobot(world, seed=int(rng.integers(2**31)), planning_scene=planning_scene)
     phrasings = task.skill.descriptions
     k = int(rng.integers(len(phrasings))) if phrasing is None else int(phrasing)
     grasp_rng = np.random.default_rng(int(rng.integers(2**31)))
