@@ -21,7 +21,10 @@ ENCODER_CHOICES: dict[str, str] = {"voxel": "mt3.perception.encoders:VoxelOccupa
                                    "learned": "mt3.perception.learned:LearnedGeometryEncoder"}
 ESTIMATOR_CHOICES: dict[str, str] = {"registration": "mt3.perception.pose:RegistrationPoseEstimator",
                                      "learned": "mt3.perception.learned:LearnedPoseEstimator"}
-DEFAULT_ENCODER, DEFAULT_ESTIMATOR = "voxel", "learned"
+SEGMENTER_CHOICES: dict[str, str] = {"truth": "mt3.perception.segmentation:GroundTruthSegmenter",
+                                     "learned": "mt3.perception.learned_segmentation:LearnedSegmenter",
+                                     "grounding-dino-sam": "mt3.perception.open_vocab:GroundingDinoSamSegmenter"}
+DEFAULT_ENCODER, DEFAULT_ESTIMATOR, DEFAULT_SEGMENTER = "voxel", "learned", "truth"
 
 
 def _named(kind: str, choices: dict[str, str], value: Any, **kwargs: Any) -> Any:
@@ -45,7 +48,7 @@ NEEDS_WORKSPACE = {"voxel"}
 def default_components(encoder: Any = None, estimator: Any = None, segmenter: Any = None,
                        workspace: Workspace | None = None) -> dict[str, Any]:
     """The geometry encoder, pose estimator and segmenter: each given object is kept, a name from
-    ENCODER_CHOICES / ESTIMATOR_CHOICES is built, None gets the default. An encoder that needs a
+    ENCODER_CHOICES / ESTIMATOR_CHOICES / SEGMENTER_CHOICES is built, None gets the default. An encoder that needs a
     workspace ("voxel") is None until one is given.
 
     This is the single place the defaults are chosen.
@@ -56,10 +59,7 @@ def default_components(encoder: Any = None, estimator: Any = None, segmenter: An
     else:
         encoder = _named("encoder", ENCODER_CHOICES, name)
     estimator = _named("pose estimator", ESTIMATOR_CHOICES, DEFAULT_ESTIMATOR if estimator is None else estimator)
-    if segmenter is None:
-        from mt3.perception.segmentation import GroundTruthSegmenter
-
-        segmenter = GroundTruthSegmenter()
+    segmenter = _named("segmenter", SEGMENTER_CHOICES, DEFAULT_SEGMENTER if segmenter is None else segmenter)
     return {"encoder": encoder, "estimator": estimator, "segmenter": segmenter}
 
 

@@ -87,6 +87,8 @@ def bench(
     encoder: Optional[str] = typer.Option(None, help="Geometry encoder of the retrieving methods: voxel or learned (default: mt3.api's)."),
     estimator: Optional[str] = typer.Option(None, help="Pose estimator of mt3 and ret-bc: registration or learned (default: mt3.api's)."),
     world_shift: Optional[str] = typer.Option(None, help="X,Y,Z,YAW_DEG: the methods see the robot, camera and demos in a world frame moved by this."),
+    segmenter: Optional[str] = typer.Option(None, help="Target segmentation of every method, demos included: truth (simulator masks) or learned (default: mt3.api's)."),
+    planning_scene: Optional[str] = typer.Option(None, help="What rollouts plan around: observed (head-camera depth cloud + the known table; default) or truth (the simulator's geometry)."),
 ) -> None:
     """Record one demo per task, teach MT3 (and any other method), evaluate on fresh scenes, write a report."""
     from mt3.eval.runner import preset, run_bench
@@ -97,7 +99,8 @@ def bench(
                         yaw_range_deg=yaw, seed=seed, out=out, depth_noise=depth_noise, max_steps=max_steps,
                         perturb_grasp=perturb_grasp,
                         checkpoints=dict(c.split("=", 1) for c in checkpoint) or None, encoder=encoder,
-                        estimator=estimator, world_shift=_floats(world_shift, 4, "--world-shift"))
+                        estimator=estimator, world_shift=_floats(world_shift, 4, "--world-shift"),
+                        segmenter=segmenter, planning_scene=planning_scene)
         run_dir = run_bench(config, progress=rich_progress)
     except MT3Error as exc:
         _fail(exc)
@@ -297,6 +300,42 @@ train_app.command("encoder")(_perception_command(
     "encoder", "Train the PointNet++ occupancy geometry encoder on domain-randomised views of the object library."))
 train_app.command("pose")(_perception_command(
     "pose", "Train the 4-DoF pose regressor (yaw bins + residual + translation) on pairs of domain-randomised views."))
+
+
+@train_app.command("segmenter")
+def train_segmenter_command(
+    out: Path = typer.Option(Path("runs/train/segmenter"), help="Output directory (model.pt, log.csv, checkpoint.pt)."),
+    cache: Path = typer.Option(Path("runs/segmentation_data"), help="Cache of rendered training scenes."),
+    steps: Optional[int] = typer.Option(None, help="Optimiser steps (default: the segmenter's training config)."),
+    minutes: float = typer.Option(60.0, help="Wall-clock budget."),
+    seed: int = typer.Option(0, help="Training seed; scenes are drawn at 10000 + seed."),
+    resume: bool = typer.Option(True),
+    scenes: int = typer.Option(600, help="Rendered training scenes (4 views each; 60 more for validation)."),
+) -> None:
+    """Train the image + noun -> mask segmenter on cluttered renders of the object library's clean stream."""
+    from dataclasses import replace
+
+    from mt3.perception.models.segmenter_net import noun_text
+    from mt3.perception.segmenter_training import SegmenterTrainConfig, train_segmenter
+    from mt3.retrieval.text_embedding import TextEmbedder
+    from mt3.sim.objects import CATEGORIES
+    from mt3.sim.objects.base import TRAINING_SEED
+    from mt3.sim.segmentation_data import SegmentationDataConfig, load_or_generate
+
+    try:
+        data_cfg = SegmentationDataConfig(n_scenes=scenes, seed=TRAINING_SEED + seed)
+        report = lambda split: lambda i, n: console.print(f"{split}: rendered {i}/{n} scenes") if i % 50 == 0 else None  # noqa: E731
+        val = load_or_generate(replace(data_cfg, n_scenes=60), cache, "val", report("val"))
+        train = load_or_generate(data_cfg, cache, "train", report("train"))
+        names = sorted(CATEGORIES)
+        nouns = dict(zip(names, TextEmbedder().embed([noun_text(c) for c in names])))
+        cfg = SegmenterTrainConfig()
+        cfg.train = replace(cfg.train, seed=seed, max_time_s=minutes * 60, **({"steps": steps} if steps else {}))
+        result = train_segmenter(cfg, out, train, nouns, {"val_instance": val}, resume=resume,
+                                 metadata={"data": data_cfg.key(), "train_views": len(train), "val_views": len(val)})
+    except MT3Error as exc:
+        _fail(exc)
+    console.print(f"[green]trained[/green] segmenter: {result}")
 
 
 def main() -> None:  # pragma: no cover

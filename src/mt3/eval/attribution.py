@@ -1,4 +1,6 @@
-"""Failure attribution against simulator ground truth: retrieval, pose estimation, planning or execution."""
+"""Failure attribution against simulator ground truth: retrieval, segmentation, pose estimation,
+planning or execution. `SegmentationAudit` wraps a method's segmenter to score its first mask of an
+episode against the simulator's mask of the target."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -35,6 +37,7 @@ class AttributionThresholds:
     translation_m: float = 0.015
     surface_m: float = 0.01
     rotation_deg: float = 8.0
+    mask_iou: float = 0.5  # a first mask overlapping the true target less than this is a segmentation failure
 
 
 @dataclass
@@ -46,6 +49,7 @@ class Attribution:
     align_error_m: float | None = None
     align_error_deg: float | None = None
     surface_error_m: float | None = None
+    mask_iou: float | None = None
 
     def to_json(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -83,15 +87,18 @@ def attribute(
     T_world_ee_demo0: np.ndarray | None = None,
     thresholds: AttributionThresholds = AttributionThresholds(),
     points_demo_world: np.ndarray | None = None,
+    mask_iou: float | None = None,
 ) -> Attribution:
     """Class an episode's failure by the first stage that went wrong.
 
     Retrieval is wrong when the retrieved demo is of another micro skill or object category;
     pose estimation when the estimator refused, or the alignment pose / the moved demo cloud is off by
     more than the thresholds; planning when motion planning raised; execution otherwise (everything
-    upstream was right but the task failed).
+    upstream was right but the task failed). Segmentation is wrong when it raised, or when its first
+    mask (`mask_iou` with the true target, from `SegmentationAudit`) overlaps the target too little
+    (another object, or half of it).
     """
-    out = Attribution(stage=None)
+    out = Attribution(stage=None, mask_iou=mask_iou)
     plan = rollout.plan
     if demo_truth is not None:
         out.same_skill = demo_truth.skill == live_truth.skill
@@ -108,6 +115,8 @@ def attribute(
         return out
     if rollout.error_stage in ("retrieval", "segmentation"):
         out.stage = rollout.error_stage
+    elif mask_iou is not None and mask_iou < thresholds.mask_iou:
+        out.stage = "segmentation"
     elif out.same_skill is False or out.same_category is False:
         out.stage = "retrieval"
     elif rollout.error_stage == "pose estimation" or _pose_off(out, thresholds):
@@ -127,3 +136,25 @@ def _pose_off(a: Attribution, t: AttributionThresholds) -> bool:
     if a.surface_error_m is not None:
         return a.surface_error_m > t.surface_m
     return a.align_error_deg > t.rotation_deg
+
+
+class SegmentationAudit:
+    """A Segmenter that forwards to `inner` and keeps, per episode (`start(target)`), the IoU of its
+    first mask with the simulator's mask of `target` (observation.masks; the method never sees it)."""
+
+    def __init__(self, inner: Any):
+        self.inner = inner
+        self.name = getattr(inner, "name", type(inner).__name__)
+        self.target: str | None = None
+        self.first_iou: float | None = None
+
+    def start(self, target: str) -> None:
+        self.target, self.first_iou = target, None
+
+    def segment(self, observation: Any, object_name: str) -> np.ndarray:
+        mask = self.inner.segment(observation, object_name)
+        truth = (observation.masks or {}).get(self.target) if self.target is not None else None
+        if self.first_iou is None and truth is not None:
+            union = int(np.logical_or(mask, truth).sum())
+            self.first_iou = float(np.logical_and(mask, truth).sum() / union) if union else 0.0
+        return mask

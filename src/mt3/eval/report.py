@@ -60,6 +60,27 @@ def _fmt(p: dict[str, Any]) -> str:
     return str(Proportion(**p))
 
 
+def _inputs(config: dict[str, Any]) -> str:
+    """Which perception inputs the methods computed and which the simulator handed them (privileged)."""
+    seg = config.get("segmenter", "truth")
+    planning = config.get("planning_scene", "truth")
+    privileged = []
+    if seg == "truth":
+        privileged.append("the target's segmentation mask (demos and rollouts)")
+    if planning == "truth":
+        privileged.append("the planner's collision geometry of every object, occluded ones included (planning scene: truth)")
+    else:   # mt3.sim.observed_scene: what its observed scene still takes from the simulator
+        privileged.append("for the observed planning scene, the simulator's labels of the held object's pixels and "
+                          "the true shape of a held object the camera does not see (attached to the gripper)")
+    own = ([f"segmentation by the {seg} segmenter, demos included"] if seg != "truth" else []) + (
+        ["the planning scene (observed): the head camera's depth cloud at each plan, the robot's own pixels removed "
+         "(by the simulator's geom labels, as a self-filter rendering the robot's model at its joints would), "
+         "voxelised, plus the known table; unseen space counts as free"] if planning != "truth" else [])
+    return ((f" Computed by the methods: {'; '.join(own)}." if own else "")
+            + (f" Privileged inputs (simulator ground truth): {'; '.join(privileged)}." if privileged else
+               " No privileged simulator input."))
+
+
 def _ms(q: dict[str, float] | None) -> str:
     return "n/a" if q is None else f"{1000 * q['median']:.0f} / {1000 * q['p90']:.0f}"
 
@@ -76,8 +97,7 @@ def render_markdown(records: list[dict[str, Any]], config: dict[str, Any]) -> st
         + (f" Workspace (derived from the demos, world frame, m): lo {_xyz(config['workspace']['lo'])}, "
            f"hi {_xyz(config['workspace']['hi'])}." if "workspace" in config else "")
         + (_fallbacks(records) if config.get("estimator") == "learned" else "")
-        + " Privileged inputs (simulator ground truth; no learned alternative yet): the target's segmentation"
-          " mask, and the planner's collision geometry of every object, occluded ones included.",
+        + _inputs(config),
         "",
         "Success rates are percentages with 95% Wilson intervals and (successes/episodes).",
         "",

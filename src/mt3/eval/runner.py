@@ -16,14 +16,15 @@ from typing import Any, Callable
 
 import numpy as np
 
-from mt3.api import (DEFAULT_ENCODER, DEFAULT_ESTIMATOR, ENCODER_CHOICES, ESTIMATOR_CHOICES, default_components,
-                     derived_workspace, embed_store)
+from mt3.api import (DEFAULT_ENCODER, DEFAULT_ESTIMATOR, DEFAULT_SEGMENTER, ENCODER_CHOICES, ESTIMATOR_CHOICES,
+                     SEGMENTER_CHOICES, default_components, derived_workspace, embed_store)
 from mt3.config import plain_fields
-from mt3.errors import ConfigError, SimError
+from mt3.errors import ConfigError, SegmentationFailed, SimError
 from mt3.eval.frames import ShiftedRobot, shifted_demo, world_shift
-from mt3.eval.attribution import Truth, attribute
+from mt3.eval.attribution import SegmentationAudit, Truth, attribute
 from mt3.eval.rollout import run_policy
 from mt3.eval.report import write_report
+from mt3.robot.protocol import Observation
 
 #: Scene streams: demo k of a task uses scene_rng(task, k); evaluation rollout k uses EVAL_STREAM + k.
 EVAL_STREAM = 1000
@@ -54,6 +55,8 @@ class BenchConfig:
     checkpoints: dict[str, str] = field(default_factory=dict)  # BC method -> trained checkpoint dir
     encoder: str = DEFAULT_ENCODER  # geometry encoder of every retrieving method (mt3.api.ENCODER_CHOICES)
     estimator: str = DEFAULT_ESTIMATOR  # pose estimator of MT3 and Ret-BC (mt3.api.ESTIMATOR_CHOICES)
+    segmenter: str = DEFAULT_SEGMENTER  # of every method, demos included (mt3.api.SEGMENTER_CHOICES)
+    planning_scene: str = "observed"  # what rollouts plan around (mt3.sim.observed_scene.PLANNING_SCENES)
     world_shift: tuple[float, float, float, float] | None = None  # (x, y, z m, yaw deg): see mt3.eval.frames
 
     def __post_init__(self) -> None:
@@ -75,7 +78,10 @@ class BenchConfig:
             self.world_shift = tuple(float(v) for v in self.world_shift)
             if len(self.world_shift) != 4:
                 raise ConfigError(f"BenchConfig.world_shift is (x, y, z, yaw_deg), got {self.world_shift}")
-        for key, choices in (("encoder", ENCODER_CHOICES), ("estimator", ESTIMATOR_CHOICES)):
+        from mt3.sim.observed_scene import PLANNING_SCENES
+
+        for key, choices in (("encoder", ENCODER_CHOICES), ("estimator", ESTIMATOR_CHOICES),
+                             ("segmenter", SEGMENTER_CHOICES), ("planning_scene", PLANNING_SCENES)):
             if getattr(self, key) not in choices:
                 raise ConfigError(f"BenchConfig.{key}={getattr(self, key)!r}; choose one of {', '.join(choices)}")
 
@@ -113,10 +119,13 @@ ProgressFn = Callable[[str, int], Any]  # (phase description, total) -> context 
 
 
 def record_demos(suite, tasks, store, demos_per_task: int, attempts: int, advance: Callable[[], None],
-                 depth_noise: bool = True, T_new_world: np.ndarray | None = None) -> list[dict]:
+                 depth_noise: bool = True, T_new_world: np.ndarray | None = None,
+                 segmenter: Any = None) -> list[dict]:
     """Record `demos_per_task` scripted demos per task (retrying rejected scenes) into `store`, not yet
     embedded: the encoder's workspace comes from all of them (`embed_store`, or `MT3(store)`).
-    With `T_new_world` the demos are stored in that frame (`mt3.eval.frames`)."""
+    With `T_new_world` the demos are stored in that frame (`mt3.eval.frames`). With `segmenter` the
+    demo's mask is that segmenter's on the demo's first frame, as on a real robot (a scene it cannot
+    segment is rejected); without, the simulator's mask."""
     from mt3.tasks.demonstrator import record_demo
 
     log = []
@@ -126,7 +135,9 @@ def record_demos(suite, tasks, store, demos_per_task: int, attempts: int, advanc
                 rng = suite.scene_rng(task, k + attempt * demos_per_task)
                 try:
                     demo = record_demo(task, rng, depth_noise=depth_noise)
-                except SimError as exc:  # rejected, or a scene that could not be built: next scene
+                    if segmenter is not None:
+                        demo.mask = segmenter.segment(demo_observation(demo), demo.object_name)
+                except (SimError, SegmentationFailed) as exc:  # rejected, or a scene that could not be built: next scene
                     log.append({"task": task.id, "demo": k, "attempt": attempt, "rejected": str(exc)})
                     continue
                 demo_id = store.add(demo if T_new_world is None else shifted_demo(demo, T_new_world))
@@ -134,6 +145,12 @@ def record_demos(suite, tasks, store, demos_per_task: int, attempts: int, advanc
                 break
             advance()
     return log
+
+
+def demo_observation(demo) -> Observation:
+    """The demo's first frame as an Observation (no masks: what a segmenter may look at)."""
+    return Observation(rgb=demo.rgb, depth=demo.depth, K=demo.K, T_world_cam=demo.T_world_cam,
+                       T_world_ee=demo.T_world_ee[0], gripper=float(demo.gripper[0]))
 
 
 def _truth_of_demo(store, demo_id: str | None) -> tuple[Truth | None, np.ndarray | None, np.ndarray | None]:
@@ -149,9 +166,12 @@ def _truth_of_demo(store, demo_id: str | None) -> tuple[Truth | None, np.ndarray
 
 
 def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps: int,
-                     depth_noise: bool = True, T_new_world: np.ndarray | None = None) -> dict[str, Any]:
+                     depth_noise: bool = True, T_new_world: np.ndarray | None = None,
+                     audit: SegmentationAudit | None = None, planning_scene: str = "observed") -> dict[str, Any]:
     """Run evaluation rollout k of `task` with `policy`; return the episode record. With `T_new_world`
-    the policy sees the robot in that frame (`mt3.eval.frames.ShiftedRobot`); the record's poses too."""
+    the policy sees the robot in that frame (`mt3.eval.frames.ShiftedRobot`); the record's poses too.
+    `audit`: the policy's segmenter, wrapped, so its first mask is scored against the true target.
+    `planning_scene`: what the robot plans around (`mt3.sim.robot.SimRobot`)."""
     from mt3.sim.objects.base import instance_seed
     from mt3.tasks.episode import make_episode
 
@@ -159,7 +179,8 @@ def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps:
     for attempt in range(SCENE_ATTEMPTS):   # a scene that cannot be built is redrawn, seeded
         stream = EVAL_STREAM + k + RETRY_STREAM * attempt
         try:
-            episode = make_episode(task, suite.scene_rng(task, stream), depth_noise=depth_noise)
+            episode = make_episode(task, suite.scene_rng(task, stream), depth_noise=depth_noise,
+                                   planning_scene=planning_scene)
             break
         except SimError:
             if attempt == SCENE_ATTEMPTS - 1:
@@ -169,12 +190,15 @@ def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps:
         gt = task.ground_truth(episode.world)
         live = Truth(task.skill.name, task.instance.category, task.instance.id, G @ gt["T_world_obj"])
         robot = episode.robot if T_new_world is None else ShiftedRobot(episode.robot, T_new_world)
+        if audit is not None:
+            audit.start(task.target)
         rollout = run_policy(policy, robot, episode.command, max_steps=max_steps)
         success = episode.settle_and_check() and rollout.completed
     finally:
         episode.world.close()
     demo_truth, T_demo0, points_demo = _truth_of_demo(store, rollout.plan.demo_id if rollout.plan else None)
-    attribution = attribute(rollout, success, live, demo_truth, T_demo0, points_demo_world=points_demo)
+    attribution = attribute(rollout, success, live, demo_truth, T_demo0, points_demo_world=points_demo,
+                            mask_iou=None if audit is None else audit.first_iou)
     timings = {**rollout.timings, "episode_s": time.perf_counter() - t0}
     return {
         "method": method, "task": task.id, "skill": task.skill.name, "macro": task.skill.macro,
@@ -210,13 +234,16 @@ def run_bench(config: BenchConfig, progress: ProgressFn | None = None) -> Path:
     store = DemoStore(run_dir / "store")
     T_new_world = None if config.world_shift is None else world_shift(*config.world_shift)
     started = time.time()
+    parts = default_components(config.encoder, config.estimator, config.segmenter)
+    audit = SegmentationAudit(parts["segmenter"])
     with progress("recording demos", len(seen) * config.demos_per_task) as bar:
         demo_log = record_demos(suite, seen, store, config.demos_per_task, config.demo_attempts, bar.advance,
-                                config.depth_noise, T_new_world)
+                                config.depth_noise, T_new_world,
+                                segmenter=None if config.segmenter == "truth" else parts["segmenter"])
     workspace = derived_workspace(store)   # the methods see the demos' workspace, not the simulator's
     if workspace is None:
         raise ConfigError("no scripted demo succeeded, so there is nothing to teach; see the demo log")
-    perception = default_components(config.encoder, config.estimator, workspace=workspace)
+    perception = default_components(config.encoder, parts["estimator"], audit, workspace=workspace)
     embed_store(store, perception["encoder"])
     checkpoints = dict(config.checkpoints)
     untrained = [m for m in config.methods if m != "mt3" and m not in checkpoints]
@@ -232,7 +259,7 @@ def run_bench(config: BenchConfig, progress: ProgressFn | None = None) -> Path:
             for task in suite:
                 for k in range(config.rollouts):
                     records.append(evaluate_episode(policy, method, suite, task, k, store, config.max_steps,
-                                                    config.depth_noise, T_new_world))
+                                                    config.depth_noise, T_new_world, audit, config.planning_scene))
                     bar.advance()
     meta = {**config.to_dict(), "demos": demo_log, "n_demos": len(store), "wall_time_s": time.time() - started,
             "workspace": workspace.to_dict()}

@@ -146,7 +146,7 @@ def train_encoder(config: EncoderTrainConfig, out: str | Path, train_data: Views
     def evaluate() -> dict[str, float]:
         return {f"{name}/{k}": v for name, d in (val_data or {}).items() for k, v in evaluate_encoder(model, d).items()}
 
-    return _fit(model, config, step, evaluate, Path(out), resume, progress, metadata)
+    return fit(model, config, step, evaluate, Path(out), resume, progress, metadata)
 
 
 # ---------------------------------------------------------------- pose
@@ -234,7 +234,7 @@ def train_pose(config: PoseTrainConfig, out: str | Path, train_data: Views,
     def evaluate() -> dict[str, float]:
         return {f"{name}/{k}": v for name, d in (val_data or {}).items() for k, v in evaluate_pose(model, d).items()}
 
-    return _fit(model, config, step, evaluate, Path(out), resume, progress, metadata)
+    return fit(model, config, step, evaluate, Path(out), resume, progress, metadata)
 
 
 # ---------------------------------------------------------------- shared loop
@@ -248,9 +248,11 @@ def lr_factor(step: int, tc: TrainConfig, elapsed_s: float) -> float:
     return warm * (0.05 + 0.95 * 0.5 * (1.0 + math.cos(math.pi * min(progress, 1.0))))
 
 
-def _fit(model: SavableModel, config: EncoderTrainConfig | PoseTrainConfig,
+def fit(model: SavableModel, config: Any,
          step_fn: Callable[[np.random.Generator], dict[str, torch.Tensor]], eval_fn: Callable[[], dict[str, float]],
          out: Path, resume: bool, progress: bool, metadata: dict[str, Any] | None) -> TrainResult:
+    """The shared loop: ``config.train`` (a TrainConfig) sets the schedule; ``step_fn(rng)`` returns
+    {"loss": ..., other logged terms}; ``eval_fn()`` the validation metrics. Writes out/model.pt."""
     tc = config.train
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(tc.seed)

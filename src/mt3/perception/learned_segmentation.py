@@ -1,0 +1,95 @@
+"""`LearnedSegmenter`: the `Segmenter` protocol from pixels, with the trained `SegmenterNet`.
+
+The frame (RGB + depth) is resized to the network's working size, the object noun is embedded with
+MiniLM, the per-pixel probabilities are scaled back to the frame and thresholded. The net finds
+every instance of the noun; the segmenter returns ONE object: the connected region holding the most
+probability mass (with two mugs on the table, the more confidently seen one). Defaults to the weights
+shipped in ``mt3/assets`` (no network). Masks are in the observation's pixel grid.
+"""
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from scipy import ndimage
+
+from mt3.errors import ConfigError, InvalidObservation, SegmentationFailed
+from mt3.perception.models.segmenter_net import SegmenterNet, image_tensor, noun_text
+from mt3.perception.segmentation import SEGMENTERS, normalise_label
+from mt3.retrieval.text_embedding import TextEmbedder
+from mt3.robot.protocol import Observation
+
+DEFAULT_SEGMENTER_PATH = Path(__file__).resolve().parent.parent / "assets" / "segmenter.pt"
+
+
+def frame_arrays(observation: Observation) -> tuple[np.ndarray, np.ndarray]:
+    """(rgb (H, W, 3) uint8, depth (H, W) float32) of an observation; InvalidObservation otherwise."""
+    rgb, depth = np.asarray(observation.rgb), np.asarray(observation.depth)
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+        raise InvalidObservation(f"observation.rgb must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
+    if depth.shape != rgb.shape[:2] or not np.issubdtype(depth.dtype, np.floating):
+        raise InvalidObservation(f"observation.depth must be (H, W) float metres matching rgb {rgb.shape[:2]}, "
+                                 f"got {depth.shape} {depth.dtype}")
+    if not np.all(np.isfinite(depth)):
+        raise InvalidObservation("observation.depth holds NaN or inf; use 0 for invalid pixels")
+    return rgb, depth.astype(np.float32, copy=False)
+
+
+class LearnedSegmenter:
+    """segment(observation, object_name) -> (H, W) bool mask of one object of that noun.
+
+    threshold: probability above which a pixel is the object. min_pixels: a smaller region counts as
+    not found (SegmentationFailed)."""
+
+    def __init__(self, model: SegmenterNet | str | Path | None = None, device: str = "cpu",
+                 threshold: float = 0.5, min_pixels: int = 20):
+        if not 0.0 < threshold < 1.0 or min_pixels < 1:
+            raise ConfigError(f"threshold must be in (0, 1) and min_pixels >= 1, got {threshold}, {min_pixels}")
+        if model is None or isinstance(model, (str, Path)):
+            path = Path(model) if model is not None else DEFAULT_SEGMENTER_PATH
+            model = SegmenterNet.from_pretrained(path, device=device)
+            self.name = "learned" if path.resolve() == DEFAULT_SEGMENTER_PATH.resolve() else \
+                f"learned-{hashlib.sha1(path.read_bytes()).hexdigest()[:8]}"
+        else:
+            self.name = "learned-custom"
+        self.model = model.to(device).eval()
+        self.device = torch.device(device)
+        self.threshold, self.min_pixels = float(threshold), int(min_pixels)
+        self.text = TextEmbedder()
+
+    @torch.inference_mode()
+    def probabilities(self, observation: Observation, object_name: str) -> np.ndarray:
+        """(H, W) float32 per-pixel probability that the pixel shows an object of that noun."""
+        rgb, depth = frame_arrays(observation)
+        label = normalise_label(object_name)
+        if not label:
+            raise SegmentationFailed("empty object name; say which object to segment")
+        cfg = self.model.config
+        H, W = depth.shape
+        image = image_tensor(torch.as_tensor(rgb)[None], torch.as_tensor(depth)[None])
+        small = torch.cat([F.interpolate(image[:, :3], size=(cfg.height, cfg.width), mode="area"),
+                           F.interpolate(image[:, 3:], size=(cfg.height, cfg.width), mode="nearest")], dim=1)
+        text = torch.as_tensor(self.text.embed(noun_text(label)), device=self.device)
+        logits = self.model(small.to(self.device), text)
+        prob = torch.sigmoid(F.interpolate(logits[:, None], size=(H, W), mode="bilinear", align_corners=False))
+        return prob[0, 0].cpu().numpy()
+
+    def segment(self, observation: Observation, object_name: str) -> np.ndarray:
+        prob = self.probabilities(observation, object_name)
+        regions, n = ndimage.label(prob > self.threshold)
+        if n == 0:
+            raise SegmentationFailed(f"no {object_name!r} found in the image (highest probability "
+                                     f"{float(prob.max()):.2f} < {self.threshold})")
+        mass = ndimage.sum_labels(prob, regions, index=np.arange(1, n + 1))
+        mask = regions == int(np.argmax(mass)) + 1
+        mask &= np.asarray(observation.depth) > 0
+        if int(mask.sum()) < self.min_pixels:
+            raise SegmentationFailed(f"the {object_name!r} found covers {int(mask.sum())} pixels with depth "
+                                     f"(< {self.min_pixels}); it is occluded or out of view")
+        return mask
+
+
+SEGMENTERS["learned"] = LearnedSegmenter
