@@ -16,26 +16,13 @@ import torch
 import torch.nn.functional as F
 from scipy import ndimage
 
-from mt3.errors import ConfigError, InvalidObservation, SegmentationFailed
+from mt3.errors import ConfigError, SegmentationFailed
 from mt3.perception.models.segmenter_net import SegmenterNet, image_tensor, noun_text
-from mt3.perception.segmentation import SEGMENTERS, normalise_label
+from mt3.perception.segmentation import SEGMENTERS, frame_arrays, normalise_label
 from mt3.retrieval.text_embedding import TextEmbedder
 from mt3.robot.protocol import Observation
 
 DEFAULT_SEGMENTER_PATH = Path(__file__).resolve().parent.parent / "assets" / "segmenter.pt"
-
-
-def frame_arrays(observation: Observation) -> tuple[np.ndarray, np.ndarray]:
-    """(rgb (H, W, 3) uint8, depth (H, W) float32) of an observation; InvalidObservation otherwise."""
-    rgb, depth = np.asarray(observation.rgb), np.asarray(observation.depth)
-    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-        raise InvalidObservation(f"observation.rgb must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
-    if depth.shape != rgb.shape[:2] or not np.issubdtype(depth.dtype, np.floating):
-        raise InvalidObservation(f"observation.depth must be (H, W) float metres matching rgb {rgb.shape[:2]}, "
-                                 f"got {depth.shape} {depth.dtype}")
-    if not np.all(np.isfinite(depth)):
-        raise InvalidObservation("observation.depth holds NaN or inf; use 0 for invalid pixels")
-    return rgb, depth.astype(np.float32, copy=False)
 
 
 class LearnedSegmenter:

@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from mt3.errors import ConfigError, InvalidObservation, SegmentationFailed
-from mt3.perception.segmentation import normalise_label
+from mt3.errors import ConfigError, SegmentationFailed
+from mt3.perception.segmentation import frame_arrays, normalise_label
 from mt3.robot.protocol import Observation
 
 DEFAULT_DETECTOR_ID = "IDEA-Research/grounding-dino-tiny"
@@ -86,15 +86,7 @@ class GroundingDinoSamSegmenter:
 
     def segment(self, observation: Observation, object_name: str) -> np.ndarray:
         """(H, W) bool mask of `object_name` in observation.rgb; raises SegmentationFailed."""
-        rgb = np.asarray(observation.rgb)
-        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-            raise InvalidObservation(f"observation.rgb must be (H, W, 3) uint8, got shape {rgb.shape} dtype "
-                                     f"{rgb.dtype}; convert with (rgb * 255).astype(np.uint8) if it is float in [0, 1]")
-        H, W = rgb.shape[:2]
-        depth = getattr(observation, "depth", None)
-        if depth is not None and np.asarray(depth).shape[:2] != (H, W):
-            raise InvalidObservation(f"observation.depth has shape {np.asarray(depth).shape}, rgb is {(H, W)}; "
-                                     "register depth to the colour image first")
+        rgb, _ = frame_arrays(observation)
         label = normalise_label(object_name).strip(" .")
         if not label:
             raise ConfigError(f"object_name must be a non-empty noun such as 'mug', got {object_name!r}")
