@@ -6,6 +6,7 @@ import pytest
 
 from mt3.perception.learned import (DEFAULT_ENCODER_PATH, DEFAULT_POSE_PATH, NAME, LearnedGeometryEncoder,
                                     LearnedPoseEstimator)
+from mt3.perception.learned_segmentation import DEFAULT_SEGMENTER_PATH, LearnedSegmenter
 
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
@@ -24,7 +25,7 @@ def box(rng: np.random.Generator, centre, half, n: int = 1500) -> np.ndarray:
     return (p * half + centre).astype(np.float32)
 
 
-@pytest.mark.parametrize("path", [DEFAULT_ENCODER_PATH, DEFAULT_POSE_PATH])
+@pytest.mark.parametrize("path", [DEFAULT_ENCODER_PATH, DEFAULT_POSE_PATH, DEFAULT_SEGMENTER_PATH])
 def test_weights_are_small_and_have_a_model_card(path):
     assert path.is_file(), f"{path} missing: train and ship it (see the model card)"
     assert path.stat().st_size <= 20 * 1024 * 1024
@@ -56,3 +57,25 @@ def test_shipped_regressor_is_deterministic():
     assert a.shape == (est.config.n_hypotheses, 4, 4) and np.array_equal(a, b)
     assert np.allclose(a[:, :3, :3] @ np.transpose(a[:, :3, :3], (0, 2, 1)), np.eye(3), atol=1e-6)
     assert np.allclose(a[:, 2, :3], [0, 0, 1], atol=1e-9)  # 4-DoF: rotation about z only
+
+
+def test_shipped_segmenter_finds_the_target_of_a_benchmark_scene():
+    """A quick-suite evaluation scene (benchmark instances, never training ones): the target's
+    noun gives a mask on the target, and a noun absent from the scene gives no mask."""
+    from mt3.errors import SegmentationFailed
+    from mt3.eval.runner import EVAL_STREAM
+    from mt3.tasks.episode import make_episode
+    from mt3.tasks.suite import TaskSuite, suite_config
+
+    suite = TaskSuite(suite_config("quick", seed=0, skills=("open drawer", "pick up mug"), n_instances=1))
+    seg = LearnedSegmenter()
+    for task in suite:
+        episode = make_episode(task, suite.scene_rng(task, EVAL_STREAM), depth_noise=True)
+        try:
+            obs = episode.world.capture()
+            mask, truth = seg.segment(obs, task.target), obs.masks[task.target]
+            assert (mask & truth).sum() / (mask | truth).sum() > 0.5, task.id
+            with pytest.raises(SegmentationFailed):
+                seg.segment(obs, "microwave")
+        finally:
+            episode.world.close()
