@@ -86,3 +86,40 @@ def test_enclosed_goal_fails_within_time_limit():
 def test_config_validation():
     with pytest.raises(ConfigError):
         PlannerConfig(max_velocity=0.0)
+
+
+def test_a_plan_depends_on_its_seed_only_not_on_the_plans_before_it():
+    """The same problem and seed give the same waypoints after other plans in this process, and in a
+    fresh process; the search and the simplification have no wall-clock limit in the way."""
+    start, goal = np.array([-0.5, 0.0]), np.array([0.5, 0.0])
+    first = plan_path(start, goal, LO, HI, wall_free, seed=7)
+    for seed in range(3):   # other plans advance OMPL's random streams
+        plan_path(np.array([-0.6, 0.1]), np.array([0.4, -0.2]), LO, HI, wall_free, seed=seed)
+    np.testing.assert_array_equal(plan_path(start, goal, LO, HI, wall_free, seed=7), first)
+    slow = PlannerConfig(time_limit_s=30.0)   # a longer safety net changes nothing
+    np.testing.assert_array_equal(plan_path(start, goal, LO, HI, wall_free, slow, seed=7), first)
+    others = [plan_path(start, goal, LO, HI, wall_free, seed=s) for s in (8, 9, 10)]
+    assert any(not np.array_equal(p, first) for p in others)   # the seed does reach the sampler
+
+    import subprocess
+    import sys
+
+    code = ("import numpy as np; from mt3.robot.planning import plan_path; "
+            "w = lambda q: not (abs(q[0]) < 0.1 and q[1] < 0.7); "
+            "print(repr(plan_path(np.array([-0.5, 0.0]), np.array([0.5, 0.0]), -np.ones(2), np.ones(2), w, "
+            "seed=7).tolist()))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    np.testing.assert_array_equal(np.array(eval(out)), first)
+
+
+def test_the_search_stops_at_its_collision_check_budget():
+    checks = []
+
+    def boxed(q: np.ndarray) -> bool:
+        checks.append(1)
+        return not (0.15 < np.abs(q - 0.5).max() < 0.25)
+
+    with pytest.raises(PlanningFailed, match="budget 2000"):
+        plan_path(np.array([-0.5, -0.5]), np.array([0.5, 0.5]), LO, HI, boxed,
+                  PlannerConfig(max_checks=2000, time_limit_s=60.0))
+    assert 2000 < len(checks) < 2000 + 500     # stopped within an iteration past the budget

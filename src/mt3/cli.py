@@ -89,8 +89,12 @@ def bench(
     world_shift: Optional[str] = typer.Option(None, help="X,Y,Z,YAW_DEG: the methods see the robot, camera and demos in a world frame moved by this."),
     segmenter: Optional[str] = typer.Option(None, help="Target segmentation of every method, demos included: truth (simulator masks) or learned (default: mt3.api's)."),
     planning_scene: Optional[str] = typer.Option(None, help="What rollouts plan around: observed (head-camera depth cloud + the known table; default) or truth (the simulator's geometry)."),
+    workers: Optional[int] = typer.Option(None, help="Parallel demo and episode jobs. 1 runs in this process; more run as Ray tasks on a local Ray instance (about 10 s to start and warm up). Default: the machine's cores, at most one per 2 GiB of memory and per 12 demos + episodes (a small run stays in process). Results do not depend on it."),
+    ray_address: Optional[str] = typer.Option(None, help="Join this Ray cluster (auto or HOST:PORT) instead of starting one; its CPUs set the parallelism. Needs mt3 on every node and --out on a shared file system."),
+    resume: bool = typer.Option(False, help="Go on with a killed run of this --name: keep its demos and checkpoints, skip the episodes in its episodes.jsonl."),
 ) -> None:
     """Record one demo per task, teach MT3 (and any other method), evaluate on fresh scenes, write a report."""
+    from mt3.eval.parallel import default_workers
     from mt3.eval.runner import preset, run_bench
 
     try:
@@ -100,7 +104,10 @@ def bench(
                         perturb_grasp=perturb_grasp,
                         checkpoints=dict(c.split("=", 1) for c in checkpoint) or None, encoder=encoder,
                         estimator=estimator, world_shift=_floats(world_shift, 4, "--world-shift"),
-                        segmenter=segmenter, planning_scene=planning_scene)
+                        segmenter=segmenter, planning_scene=planning_scene, workers=workers,
+                        ray_address=ray_address, resume=resume)
+        if workers is None:
+            config.workers = default_workers(config.n_jobs())
         run_dir = run_bench(config, progress=rich_progress)
     except MT3Error as exc:
         _fail(exc)

@@ -92,3 +92,7 @@ class ConfigError(MT3Error, ValueError):
 
 class InvalidTransform(MT3Error, ValueError):
     """A rotation, quaternion or rigid transform is malformed (wrong shape, NaN, not orthonormal)."""
+
+
+class JournalError(MT3Error):
+    """A benchmark run's episode journal (`episodes.jsonl`) is corrupted, or does not belong to the run resumed."""

@@ -3,12 +3,23 @@
 `run_bench(BenchConfig(...))` writes `runs/<name>/` with the demo store, `results.json`,
 `report.md`, `success_by_macro.png` and `timings.csv`. Everything derives from `config.seed`:
 the suite's instances, the demo scenes and the evaluation scenes (`TaskSuite.scene_rng`).
+
+Each demo and each episode is one job (`mt3.eval.parallel`): in this process with `workers=1`, else
+Ray tasks, whose worker processes build the policies themselves from the run's store and config.
+An episode's result depends on its own seeds only (scenes, and OMPL per plan:
+`mt3.robot.planning`), so any number of workers gives the results of one. Finished episodes go to
+`episodes.jsonl` (`mt3.eval.journal`) as they come; `resume=True` keeps the run's demo store and
+checkpoints, skips the journaled episodes and runs the rest. A store whose recording did not finish
+(no `demos.json`) is recorded again from scratch: demo recording is deterministic, so the same demos.
 """
 from __future__ import annotations
 
 import csv
+import functools
+import json
 import shutil
 import time
+import uuid
 from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -19,9 +30,11 @@ import numpy as np
 from mt3.api import (DEFAULT_ENCODER, DEFAULT_ESTIMATOR, DEFAULT_SEGMENTER, ENCODER_CHOICES, ESTIMATOR_CHOICES,
                      SEGMENTER_CHOICES, default_components, derived_workspace, embed_store)
 from mt3.config import plain_fields
-from mt3.errors import ConfigError, SegmentationFailed, SimError
+from mt3.errors import ConfigError, JournalError, SegmentationFailed, SimError
 from mt3.eval.frames import ShiftedRobot, shifted_demo, world_shift
 from mt3.eval.attribution import SegmentationAudit, Truth, attribute
+from mt3.eval.journal import EpisodeJournal, episode_key, plain_record
+from mt3.eval.parallel import executor
 from mt3.eval.rollout import run_policy
 from mt3.eval.report import write_report
 from mt3.robot.protocol import Observation
@@ -30,6 +43,8 @@ from mt3.robot.protocol import Observation
 EVAL_STREAM = 1000
 RETRY_STREAM = 500      # a redrawn evaluation scene uses EVAL_STREAM + k + RETRY_STREAM * attempt
 SCENE_ATTEMPTS = 3
+#: BenchConfig fields that say how a run executes, not what it computes (a resumed run may change them).
+EXECUTION_FIELDS = ("workers", "ray_address", "resume", "out")
 
 
 @dataclass
@@ -58,6 +73,9 @@ class BenchConfig:
     segmenter: str = DEFAULT_SEGMENTER  # of every method, demos included (mt3.api.SEGMENTER_CHOICES)
     planning_scene: str = "observed"  # what rollouts plan around (mt3.sim.observed_scene.PLANNING_SCENES)
     world_shift: tuple[float, float, float, float] | None = None  # (x, y, z m, yaw deg): see mt3.eval.frames
+    workers: int = 1  # parallel jobs: 1 runs in process, more on a local Ray instance (mt3.eval.parallel)
+    ray_address: str | None = None  # join this Ray cluster instead ("auto" or "host:port")
+    resume: bool = False  # keep the run's store and journal; run only the episodes not yet journaled
 
     def __post_init__(self) -> None:
         plain_fields(self)
@@ -67,7 +85,7 @@ class BenchConfig:
         unknown = [m for m in self.methods if m not in METHODS]
         if unknown:
             raise ConfigError(f"unknown method(s) {unknown}; choose from {', '.join(METHODS)}")
-        for key in ("n_instances", "demos_per_task", "rollouts", "max_steps", "demo_attempts"):
+        for key in ("n_instances", "demos_per_task", "rollouts", "max_steps", "demo_attempts", "workers"):
             if getattr(self, key) < 1:
                 raise ConfigError(f"BenchConfig.{key} must be >= 1, got {getattr(self, key)}")
         if self.skills is not None:
@@ -96,6 +114,19 @@ class BenchConfig:
         out = asdict(self)
         out["suite"] = self.suite_config().to_dict()
         return out
+
+    def n_jobs(self) -> int:
+        """Demos to record plus episodes to run (what `mt3.eval.parallel.default_workers` sizes for)."""
+        from mt3.tasks.suite import TaskSuite
+
+        suite = TaskSuite(self.suite_config())
+        seen = sum(t.split == "seen" for t in suite)
+        return seen * self.demos_per_task + len(suite) * self.rollouts * len(self.methods)
+
+    def identity(self) -> dict[str, Any]:
+        """What the run computes (to_dict without EXECUTION_FIELDS), as JSON reads it back: a resumed
+        run must have the same."""
+        return json.loads(json.dumps({k: v for k, v in self.to_dict().items() if k not in EXECUTION_FIELDS}))
 
 
 #: Named presets for `mt3 bench --suite`: a suite preset of `mt3.tasks.suite.SUITES` plus the
@@ -126,24 +157,42 @@ def record_demos(suite, tasks, store, demos_per_task: int, attempts: int, advanc
     With `T_new_world` the demos are stored in that frame (`mt3.eval.frames`). With `segmenter` the
     demo's mask is that segmenter's on the demo's first frame, as on a real robot (a scene it cannot
     segment is rejected); without, the simulator's mask."""
-    from mt3.tasks.demonstrator import record_demo
-
     log = []
     for task in tasks:
         for k in range(demos_per_task):
-            for attempt in range(attempts):
-                rng = suite.scene_rng(task, k + attempt * demos_per_task)
-                try:
-                    demo = record_demo(task, rng, depth_noise=depth_noise)
-                    if segmenter is not None:
-                        demo.mask = segmenter.segment(demo_observation(demo), demo.object_name)
-                except (SimError, SegmentationFailed) as exc:  # rejected, or a scene that could not be built: next scene
-                    log.append({"task": task.id, "demo": k, "attempt": attempt, "rejected": str(exc)})
-                    continue
-                demo_id = store.add(demo if T_new_world is None else shifted_demo(demo, T_new_world))
-                log.append({"task": task.id, "demo": k, "attempt": attempt, "id": demo_id})
-                break
+            demo, entries = record_task_demo(suite, task, k, demos_per_task, attempts, depth_noise, T_new_world,
+                                             segmenter)
+            log += _stored(store, demo, entries)
             advance()
+    return log
+
+
+def record_task_demo(suite, task, k: int, demos_per_task: int, attempts: int, depth_noise: bool = True,
+                     T_new_world: np.ndarray | None = None, segmenter: Any = None) -> tuple[Any, list[dict]]:
+    """Demo k of `task` (scene k, else k + demos_per_task, ... up to `attempts` scenes) and its log
+    entries; the demo is None when every scene was rejected. Nothing is stored (see `record_demos`)."""
+    from mt3.tasks.demonstrator import record_demo
+
+    log = []
+    for attempt in range(attempts):
+        rng = suite.scene_rng(task, k + attempt * demos_per_task)
+        try:
+            demo = record_demo(task, rng, depth_noise=depth_noise)
+            if segmenter is not None:
+                demo.mask = segmenter.segment(demo_observation(demo), demo.object_name)
+                demo.metadata["segmenter"] = getattr(segmenter, "name", type(segmenter).__name__)
+        except (SimError, SegmentationFailed) as exc:  # rejected, or a scene that could not be built: next scene
+            log.append({"task": task.id, "demo": k, "attempt": attempt, "rejected": str(exc)})
+            continue
+        log.append({"task": task.id, "demo": k, "attempt": attempt})
+        return (demo if T_new_world is None else shifted_demo(demo, T_new_world)), log
+    return None, log
+
+
+def _stored(store, demo, log: list[dict]) -> list[dict]:
+    """Add `demo` (if any) to `store`; the log with the stored id on its last entry."""
+    if demo is not None:
+        log[-1] = {**log[-1], "id": store.add(demo)}
     return log
 
 
@@ -216,9 +265,8 @@ def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps:
 
 
 def run_bench(config: BenchConfig, progress: ProgressFn | None = None) -> Path:
-    """Run the whole benchmark; return the run directory."""
+    """Run the whole benchmark (or, with `config.resume`, what a killed run left); return the run directory."""
     from mt3.data.store import DemoStore
-    from mt3.policies.registry import make_policy
     from mt3.tasks.suite import TaskSuite
 
     progress = progress or (lambda description, total: nullcontext(_Counter()))
@@ -227,24 +275,98 @@ def run_bench(config: BenchConfig, progress: ProgressFn | None = None) -> Path:
     if not seen:
         raise ConfigError("the suite has no seen instances to demonstrate; raise n_instances")
     run_dir = Path(config.out) / config.name
-    for stale in ("store", "checkpoints"):  # a rerun records new demos, so nothing trained on old ones may stay
+    journal = EpisodeJournal(run_dir / "episodes.jsonl")
+    _start_run(run_dir, config, journal)
+    started = time.time()
+    try:
+        with executor(config.workers, config.ray_address) as ex:
+            marks = [time.time()]   # executor up, demos stored, checkpoints ready, episodes done
+            recorded = _load_json(run_dir / "demos.json") if config.resume else None
+            if recorded is None:   # record (again): deterministic, so a rerun records the same demos
+                if (run_dir / "store").exists():
+                    shutil.rmtree(run_dir / "store")
+                journal.clear()    # (empty unless demos.json was removed by hand: its demo ids are gone)
+                store = DemoStore(run_dir / "store")
+                demo_log = _record(ex, config, suite, seen, store, progress)
+            else:
+                store, demo_log = DemoStore(run_dir / "store", create=False), recorded["demos"]
+            workspace = derived_workspace(store)   # the methods see the demos' workspace, not the simulator's
+            if workspace is None:
+                raise ConfigError("no scripted demo succeeded, so there is nothing to teach; see the demo log")
+            embed_store(store, default_components(config.encoder, "registration", "truth", workspace)["encoder"])
+            if recorded is None:   # the store is complete: a resumed run keeps it
+                recorded = {"token": uuid.uuid4().hex, "demos": demo_log}
+                (run_dir / "demos.json").write_text(json.dumps(recorded))
+            marks.append(time.time())
+            checkpoints = _checkpoints(config, store, run_dir)
+            marks.append(time.time())
+            records = _evaluate(ex, config, suite, run_dir, recorded["token"], checkpoints, journal, progress)
+            marks.append(time.time())
+            execution = {"backend": ex.backend, "workers": ex.workers,
+                         "worker_memory_mb": {str(pid): mb for pid, mb in ex.memory_mb.items()},
+                         "phase_s": dict(zip(("start", "demos", "training", "episodes"),
+                                             np.diff([started, *marks]).round(2).tolist()))}
+    finally:
+        _PARTS.clear()   # this process's cached policies of the run
+    meta = {**config.to_dict(), "demos": demo_log, "n_demos": len(store), "wall_time_s": time.time() - started,
+            "workspace": workspace.to_dict(), "execution": execution}
+    write_report(run_dir, records, meta)
+    _write_timings(run_dir / "timings.csv", records)
+    return run_dir
+
+
+def _start_run(run_dir: Path, config: BenchConfig, journal: EpisodeJournal) -> None:
+    """A fresh run clears what an earlier run of that name left (nothing trained on old demos may stay);
+    a resumed one checks that the run directory holds this very run (`run.json`)."""
+    identity = config.identity()
+    previous = _load_json(run_dir / "run.json")
+    if config.resume and previous is not None:
+        if previous != identity:
+            changed = sorted(k for k in set(previous) | set(identity) if previous.get(k) != identity.get(k))
+            raise JournalError(f"{run_dir} holds a run with other settings ({', '.join(changed)} differ); resume "
+                               "it with the same options, or start a new run (another --name, or no --resume)")
+        return
+    if config.resume and journal.path.exists():
+        raise JournalError(f"{run_dir} has an episode journal but no run.json, so it cannot be resumed safely; "
+                           "rerun without --resume")
+    for stale in ("store", "checkpoints"):
         if (run_dir / stale).exists():
             shutil.rmtree(run_dir / stale)
+    for stale in ("demos.json", "run.json"):
+        (run_dir / stale).unlink(missing_ok=True)
+    journal.clear()
     run_dir.mkdir(parents=True, exist_ok=True)
-    store = DemoStore(run_dir / "store")
-    T_new_world = None if config.world_shift is None else world_shift(*config.world_shift)
-    started = time.time()
-    parts = default_components(config.encoder, config.estimator, config.segmenter)
-    audit = SegmentationAudit(parts["segmenter"])
-    with progress("recording demos", len(seen) * config.demos_per_task) as bar:
-        demo_log = record_demos(suite, seen, store, config.demos_per_task, config.demo_attempts, bar.advance,
-                                config.depth_noise, T_new_world,
-                                segmenter=None if config.segmenter == "truth" else parts["segmenter"])
-    workspace = derived_workspace(store)   # the methods see the demos' workspace, not the simulator's
-    if workspace is None:
-        raise ConfigError("no scripted demo succeeded, so there is nothing to teach; see the demo log")
-    perception = default_components(config.encoder, parts["estimator"], audit, workspace=workspace)
-    embed_store(store, perception["encoder"])
+    (run_dir / "run.json").write_text(json.dumps(identity, indent=1))
+
+
+def _load_json(path: Path) -> Any:
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def _record(ex, config: BenchConfig, suite, seen: list, store, progress: ProgressFn) -> list[dict]:
+    """Record every seen task's demos as jobs; store them in task order, whatever order they finish in."""
+    jobs = [(config, task.id, k) for task in seen for k in range(config.demos_per_task)]
+    log: list[dict] = []
+    with progress("recording demos", len(jobs)) as bar:
+        for demo, entries in _in_order(ex.map(_demo_job, jobs)):
+            log += _stored(store, demo, entries)
+            bar.advance()
+    return log
+
+
+def _in_order(results) -> Any:
+    """(index, result) pairs in any order -> results in index order, as soon as each is next."""
+    waiting, nxt = {}, 0
+    for index, result in results:
+        waiting[index] = result
+        while nxt in waiting:
+            yield waiting.pop(nxt)
+            nxt += 1
+
+
+def _checkpoints(config: BenchConfig, store, run_dir: Path) -> dict[str, str]:
+    """Every BC method's checkpoint: given, or trained here on the run's demos (resuming a training
+    a killed run left)."""
     checkpoints = dict(config.checkpoints)
     untrained = [m for m in config.methods if m != "mt3" and m not in checkpoints]
     if untrained:  # BC baselines learn from the same demos, with the small default recipe
@@ -252,20 +374,99 @@ def run_bench(config: BenchConfig, progress: ProgressFn | None = None) -> Path:
 
         trained = train_methods(untrained, store, run_dir / "checkpoints", progress=True)
         checkpoints.update({m: str(path) for m, path in trained.items()})
-    records: list[dict[str, Any]] = []
-    for method in config.methods:
-        policy = make_policy(method, store, checkpoint=checkpoints.get(method), **perception)
-        with progress(f"evaluating {method}", len(suite) * config.rollouts) as bar:
-            for task in suite:
-                for k in range(config.rollouts):
-                    records.append(evaluate_episode(policy, method, suite, task, k, store, config.max_steps,
-                                                    config.depth_noise, T_new_world, audit, config.planning_scene))
-                    bar.advance()
-    meta = {**config.to_dict(), "demos": demo_log, "n_demos": len(store), "wall_time_s": time.time() - started,
-            "workspace": workspace.to_dict()}
-    write_report(run_dir, records, meta)
-    _write_timings(run_dir / "timings.csv", records)
-    return run_dir
+    return {m: str(Path(path).resolve()) for m, path in checkpoints.items()}   # for workers elsewhere
+
+
+def _evaluate(ex, config: BenchConfig, suite, run_dir: Path, token: str, checkpoints: dict[str, str],
+              journal: EpisodeJournal, progress: ProgressFn) -> list[dict[str, Any]]:
+    """Every (method, task, rollout) episode not yet in the journal, as jobs, journaled as they finish;
+    returns all of the run's records in (method, task, rollout) order."""
+    order = {(m, t.id, k): i for i, (m, t, k) in enumerate(
+        (m, t, k) for m in config.methods for t in suite for k in range(config.rollouts))}
+    done = {episode_key(r): r for r in journal.read() if episode_key(r) in order}
+    todo = [key for key in order if key not in done]
+    where = str(run_dir.resolve())   # a worker's working directory may be another
+    jobs = [(config, where, token, m, checkpoints.get(m), task, k) for m, task, k in todo]
+    with progress("evaluating " + ", ".join(config.methods), len(order)) as bar:
+        for _ in done:
+            bar.advance()
+        for _, record in ex.map(_episode_job, jobs):
+            journal.append(record)
+            done[episode_key(record)] = record
+            bar.advance()
+    return [done[key] for key in sorted(done, key=order.__getitem__)]
+
+
+# ---------------------------------------------------------------------- jobs (run in any worker process)
+#: This process's parts of the runs it works on: suites, segmenters, policies (a Ray worker builds
+#: its own from the run's store and config; nothing heavy is shipped). A few entries at most.
+_PARTS: dict[tuple, Any] = {}
+_PARTS_KEPT = 4
+
+
+def _part(key: tuple, build: Callable[[], Any]) -> Any:
+    _worker_setup()
+    if key not in _PARTS:
+        while len(_PARTS) >= _PARTS_KEPT:
+            _PARTS.pop(next(iter(_PARTS)))
+        _PARTS[key] = build()
+    return _PARTS[key]
+
+
+@functools.cache
+def _worker_setup() -> None:
+    """Once per process that runs jobs: no MuJoCo asset cache (each world compiles its own meshes
+    anyway, as fast; the cache would only keep ~80 MB per worker)."""
+    import mujoco
+
+    mujoco.mj_setCacheCapacity(mujoco.mj_getCache(), 0)
+
+
+def _config_key(config: BenchConfig) -> str:
+    return json.dumps(config.identity(), sort_keys=True)
+
+
+def _suite(config: BenchConfig):
+    from mt3.tasks.suite import TaskSuite
+
+    return _part(("suite", _config_key(config)), lambda: TaskSuite(config.suite_config()))
+
+
+def _demo_job(config: BenchConfig, task_id: str, k: int) -> tuple[Any, list[dict]]:
+    """Record demo k of a task (`record_task_demo`); the demos' segmenter is built once per process."""
+    suite = _suite(config)
+    segmenter = None if config.segmenter == "truth" else _part(   # (no workspace: no encoder is built)
+        ("segmenter", config.segmenter), lambda: default_components("voxel", "registration", config.segmenter)["segmenter"])
+    T_new_world = None if config.world_shift is None else world_shift(*config.world_shift)
+    return record_task_demo(suite, suite[task_id], k, config.demos_per_task, config.demo_attempts,
+                            config.depth_noise, T_new_world, segmenter)
+
+
+class _Evaluator:
+    """One method's policy over a run's store, with the perception parts `run_bench` gives it."""
+
+    def __init__(self, config: BenchConfig, run_dir: str, method: str, checkpoint: str | None):
+        from mt3.data.store import DemoStore
+        from mt3.policies.registry import make_policy
+
+        self.store = DemoStore(Path(run_dir) / "store", create=False)
+        parts = default_components(config.encoder, config.estimator, config.segmenter)
+        self.audit = SegmentationAudit(parts["segmenter"])
+        perception = default_components(config.encoder, parts["estimator"], self.audit,
+                                        workspace=derived_workspace(self.store))
+        self.policy = make_policy(method, self.store, checkpoint=checkpoint, **perception)
+
+
+def _episode_job(config: BenchConfig, run_dir: str, token: str, method: str, checkpoint: str | None,
+                 task_id: str, k: int) -> dict[str, Any]:
+    """Evaluation rollout k of a task with `method` (`evaluate_episode`), as a plain JSON record. The
+    policy is built once per process and run (`token` names the run's recorded store)."""
+    suite = _suite(config)
+    ev = _part(("policy", _config_key(config), run_dir, token, method, checkpoint),
+               lambda: _Evaluator(config, run_dir, method, checkpoint))
+    T_new_world = None if config.world_shift is None else world_shift(*config.world_shift)
+    return plain_record(evaluate_episode(ev.policy, method, suite, suite[task_id], k, ev.store, config.max_steps,
+                                         config.depth_noise, T_new_world, ev.audit, config.planning_scene))
 
 
 def _write_timings(path: Path, records: list[dict[str, Any]]) -> None:

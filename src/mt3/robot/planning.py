@@ -2,6 +2,14 @@
 validity callable, and trapezoidal time parameterisation into a fixed-rate joint trajectory.
 
 Nothing here knows about MuJoCo: the caller supplies `is_valid(q (n,)) -> bool`.
+
+Determinism: a plan depends only on its inputs and its `seed`, never on the plans run before it in
+the process or on the CPU's speed. OMPL's random numbers come from a process-global seed generator
+that every new `ompl.util.RNG` draws its seed from; `plan_path` reseeds that generator with the
+plan's seed and then builds every OMPL object afresh, so all of the plan's samplers start from that
+seed. RRTConnect's search is bounded by a budget of collision checks (`max_checks`, where the time
+goes) and the path simplification by a fixed number of rounds; `time_limit_s` is only a wall-clock
+safety net that a normal machine does not reach.
 """
 from __future__ import annotations
 
@@ -22,10 +30,15 @@ ValidityFn = Callable[[np.ndarray], bool]
 @dataclass
 class PlannerConfig:
     """RRTConnect settings. resolution: collision-check step along path segments (rad, joint
-    space L2). Velocity/acceleration limits apply per joint."""
+    space L2). Velocity/acceleration limits apply per joint. max_checks: the search's budget of
+    state validity checks (a MuJoCo check takes 30-90 us on one core, so 25,000 is 1-2 s; RRTConnect
+    stops at the first iteration past it); time_limit_s: a wall-clock safety net above it.
+    simplify_rounds: at most this many rounds of shortcutting, B-spline smoothing and vertex reduction
+    (stops early once a round changes nothing)."""
 
-    time_limit_s: float = 2.0
-    simplify_time_s: float = 0.2
+    time_limit_s: float = 10.0
+    max_checks: int = 25_000
+    simplify_rounds: int = 10
     range: float = 0.0  # 0: OMPL's default step
     resolution: float = 0.01
     max_velocity: float = 1.0  # rad/s per joint
@@ -33,9 +46,11 @@ class PlannerConfig:
     rate_hz: float = 30.0
 
     def __post_init__(self) -> None:
-        for name in ("time_limit_s", "resolution", "max_velocity", "max_acceleration", "rate_hz"):
+        for name in ("time_limit_s", "max_checks", "resolution", "max_velocity", "max_acceleration", "rate_hz"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"PlannerConfig.{name} must be > 0")
+        if int(self.simplify_rounds) < 0:
+            raise ConfigError(f"PlannerConfig.simplify_rounds must be >= 0, got {self.simplify_rounds}")
 
 
 @dataclass
@@ -52,17 +67,49 @@ class JointPlan:
         return (len(self.trajectory) - 1) / self.rate_hz
 
 
-_SEEDED = False
+#: OMPL accepts seeds in [1, 2**31 - 1].
+_SEED_RANGE = 2**31 - 2
 
 
-def _seed_once(seed: int) -> None:
-    """OMPL's RNG is process-global and can only be seeded before its first use: the first plan
-    in a process fixes it; later plans continue that random stream."""
-    global _SEEDED
+def _seed_ompl(seed: int) -> None:
+    """Reseed OMPL's global seed generator, so every OMPL object built afterwards draws the same
+    random stream for the same `seed`. OMPL logs an error when the generator has been used before
+    (objects that already exist keep their streams; `plan_path` builds all of its own afresh), so
+    logging is off meanwhile."""
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    ou.RNG.setSeed(int(seed) % _SEED_RANGE + 1)
     ou.setLogLevel(ou.LogLevel.LOG_ERROR)
-    if not _SEEDED:
-        ou.RNG.setSeed(int(seed) + 1)
-        _SEEDED = True
+
+
+def _check_budget(checks: list[int], max_checks: int, time_limit_s: float) -> ob.PlannerTerminationCondition:
+    """A termination condition (RRTConnect evaluates it once per iteration) that is true once
+    `checks[0]` exceeds `max_checks` or `time_limit_s` of wall time has passed."""
+    deadline = time.perf_counter() + time_limit_s
+    return ob.PlannerTerminationCondition(lambda: checks[0] > max_checks or time.perf_counter() > deadline)
+
+
+def _simplify(path: og.PathGeometric, simplifier: og.PathSimplifier, rounds: int) -> og.PathGeometric:
+    """Shorten `path` with OMPL's path simplifier for at most `rounds` rounds (no time limit, so the
+    result depends on the random stream only): partial shortcuts, B-spline smoothing (each move
+    collision-checked), vertex reduction, collapsing of close vertices. A round that leaves the path
+    as it was ends the loop; an invalid result gives way to the unsimplified path."""
+    raw = og.PathGeometric(path)
+    for _ in range(rounds):
+        before = path.length(), path.getStateCount()
+        for _ in range(6):
+            if not simplifier.partialShortcutPath(path):
+                break
+        simplifier.smoothBSpline(path, 3, path.length() / 100.0)
+        simplifier.reduceVertices(path)
+        simplifier.collapseCloseVertices(path)
+        for _ in range(5):
+            if not simplifier.reduceVertices(path):
+                break
+        if (path.length(), path.getStateCount()) == before:
+            break
+    if not path.check():
+        return raw
+    return path
 
 
 def segment_is_valid(q_a: np.ndarray, q_b: np.ndarray, is_valid: ValidityFn,
@@ -78,7 +125,9 @@ def plan_path(q_start: np.ndarray, q_goal: np.ndarray, lower: np.ndarray, upper:
               seed: int = 0) -> np.ndarray:
     """Collision-free joint path (K, n) from q_start to q_goal (RRTConnect, simplified).
 
-    Raises PlanningFailed if the start or goal is invalid or no path is found in time.
+    `seed`: OMPL's sampling seed for this plan; the same inputs and seed give the same path in any
+    process, whatever was planned before. Raises PlanningFailed if the start or goal is invalid or
+    no path is found within the budget (`PlannerConfig.max_checks`).
     """
     config = config or PlannerConfig()
     q_start, q_goal = np.asarray(q_start, float), np.asarray(q_goal, float)
@@ -93,7 +142,7 @@ def plan_path(q_start: np.ndarray, q_goal: np.ndarray, lower: np.ndarray, upper:
             raise PlanningFailed(f"{label} configuration is in collision")
     if segment_is_valid(q_start, q_goal, is_valid, config.resolution):
         return np.stack([q_start, q_goal])  # the straight line is free: no search needed
-    _seed_once(seed)
+    _seed_ompl(seed)   # before any OMPL object of this plan exists
     space = ob.RealVectorStateSpace(n)
     bounds = ob.RealVectorBounds(n)
     for i in range(n):
@@ -102,7 +151,10 @@ def plan_path(q_start: np.ndarray, q_goal: np.ndarray, lower: np.ndarray, upper:
     space.setBounds(bounds)
     setup = og.SimpleSetup(space)
 
+    checks = [0]
+
     def check(state) -> bool:
+        checks[0] += 1
         return bool(is_valid(np.array([state[i] for i in range(n)])))
 
     setup.setStateValidityChecker(check)
@@ -116,12 +168,12 @@ def plan_path(q_start: np.ndarray, q_goal: np.ndarray, lower: np.ndarray, upper:
     if config.range > 0:
         planner.setRange(config.range)
     setup.setPlanner(planner)
-    solved = setup.solve(config.time_limit_s)
+    solved = setup.solve(_check_budget(checks, int(config.max_checks), config.time_limit_s))
     if not solved or not setup.haveExactSolutionPath():
-        raise PlanningFailed(f"RRTConnect found no collision-free path in {config.time_limit_s} s; "
-                             "the goal may be enclosed by obstacles")
-    setup.simplifySolution(config.simplify_time_s)
-    path = setup.getSolutionPath()
+        raise PlanningFailed(f"RRTConnect found no collision-free path in {checks[0]} collision checks "
+                             f"(budget {config.max_checks}, or {config.time_limit_s} s); the goal may be "
+                             "enclosed by obstacles")
+    path = _simplify(setup.getSolutionPath(), setup.getPathSimplifier(), int(config.simplify_rounds))
     return np.array([[path.getState(k)[i] for i in range(n)] for k in range(path.getStateCount())])
 
 

@@ -93,6 +93,7 @@ class SimRobot:
                                  posture=assets.READY_QPOS, config=ik_config)
         self.planner_config = planner_config or PlannerConfig(rate_hz=self.control_hz)
         self.rng = np.random.default_rng(seed)
+        self._seed = int(seed)
         self.planning_scene = check_planning_scene(planning_scene)
         self.observed = None
         if self.planning_scene == "observed":
@@ -284,11 +285,14 @@ class SimRobot:
                                  "(with the table, an object or the robot itself)")
         lo, hi = self.world.arm_limits[:, 0], self.world.arm_limits[:, 1]
         self._n_plans += 1
+        # Plan n of this robot has its own OMPL seed, from (robot seed, n) only: the same episode
+        # plans the same paths in any process, after any other episodes.
+        seed = int(np.random.SeedSequence([self._seed, self._n_plans]).generate_state(1)[0])
         result, last = None, None
         for q_goal in goals[:3]:
             try:
                 result = plan(self.world.arm_qpos(), q_goal, lo, hi, is_valid,
-                              self.planner_config, seed=self._n_plans)
+                              self.planner_config, seed=seed)
                 break
             except PlanningFailed as exc:
                 last = exc
