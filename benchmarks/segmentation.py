@@ -36,7 +36,7 @@ def score(segmenter, suite: TaskSuite) -> dict:
             obs = episode.world.capture()
             kin = [episode.world.objects[n].category == task.instance.category and n != task.target
                    for n in episode.world.labels]
-            segmenter.segment(obs, task.target)  # warm the noun's text vector
+            segmenter.probabilities(obs, task.target)  # warm the noun's text vector
             t, c = time.perf_counter(), time.process_time()
             try:
                 mask = segmenter.segment(obs, task.target)

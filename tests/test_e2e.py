@@ -43,3 +43,24 @@ def test_a_shifted_world_run_is_explained_in_its_own_frame(tmp_path):
     assert lo[2] > 0.0 and lo[0] > 0.6     # the derived workspace sits where the moved world puts the table
     paths = explain_episode(run_dir, 0)
     assert [p.name for p in paths] == ["scene_vs_demo.png", "registration.png", "trajectory.png"]
+
+
+def test_a_run_without_privileged_perception_segments_its_demos_and_scores_its_masks(tmp_path):
+    """`mt3 bench --segmenter learned` (planning from the observed depth, the default): the demos'
+    masks are the learned segmenter's, each episode's first mask is scored against the true target,
+    and the report says which inputs were computed."""
+    config = BenchConfig(name="learned", skills=("pick up mug",), n_instances=1, rollouts=1, out=str(tmp_path),
+                         seed=0, segmenter="learned")
+    assert config.planning_scene == "observed"
+    run_dir = run_bench(config)
+    results = json.loads((run_dir / "results.json").read_text())
+    (episode,) = results["episodes"]
+    assert episode["attribution"]["mask_iou"] > 0.5, episode
+    assert episode["success"], (episode["failure"], episode["error"])
+    report = (run_dir / "report.md").read_text()
+    assert "segmentation by the learned segmenter" in report and "planning scene (observed)" in report
+    from mt3.data.store import DemoStore
+
+    store = DemoStore(run_dir / "store", create=False)
+    (demo_id,) = store.list()
+    assert store.get(demo_id).metadata["segmenter"] == "learned" and store.get(demo_id).mask.sum() > 50
