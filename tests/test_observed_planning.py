@@ -1,7 +1,6 @@
 """Planning against what the head camera sees (`SimRobot(planning_scene="observed")`)."""
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 import pytest
 
@@ -11,28 +10,9 @@ from mt3.sim.observed_scene import ObservedSceneConfig, voxel_centres
 from mt3.sim.robot import SimRobot
 from mt3.sim.scene import TABLE_HEIGHT, SceneObject
 from mt3.sim.world import build_world
+from sim_scenes import at, box, top_down
 
 VOXEL = 0.02
-
-
-def box(half, mass=0.1):
-    def build(body: mujoco.MjsBody, prefix: str) -> None:
-        body.add_geom(name=f"{prefix}box", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half),
-                      pos=[0, 0, half[2]], rgba=[0.7, 0.3, 0.2, 1], mass=mass)
-    return build
-
-
-def at(x, y, z=TABLE_HEIGHT):
-    T = np.eye(4)
-    T[:3, 3] = [x, y, z]
-    return T
-
-
-def top_down(x, y, z):
-    """TCP pose pointing straight down, fingers closing along world y."""
-    T = at(x, y, z)
-    T[:3, :3] = [[1, 0, 0], [0, -1, 0], [0, 0, -1]]
-    return T
 
 
 def inside(points, centre, half, pad=0.0):

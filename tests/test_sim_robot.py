@@ -1,7 +1,6 @@
 """SimRobot: Robot protocol, IK servo tracking, gripper, box lift, collision-free plan_to."""
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 import pytest
 
@@ -11,29 +10,9 @@ from mt3.sim.assets import READY_QPOS
 from mt3.sim.robot import SimRobot
 from mt3.sim.scene import TABLE_HEIGHT, SceneObject
 from mt3.sim.world import build_world
+from sim_scenes import at, box, top_down
 
 BOX_HALF = 0.02
-
-
-def box(half, rgba=(0.8, 0.2, 0.2, 1.0), mass=0.1):
-    def build(body: mujoco.MjsBody, prefix: str) -> None:
-        body.add_geom(name=f"{prefix}box", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half),
-                      pos=[0, 0, half[2]], rgba=list(rgba), mass=mass)
-    return build
-
-
-def at(x, y, z=TABLE_HEIGHT):
-    T = np.eye(4)
-    T[:3, 3] = [x, y, z]
-    return T
-
-
-def top_down(x, y, z):
-    """TCP pose pointing straight down (ee z = -world z), fingers closing along world y."""
-    T = np.eye(4)
-    T[:3, :3] = [[1, 0, 0], [0, -1, 0], [0, 0, -1]]
-    T[:3, 3] = [x, y, z]
-    return T
 
 
 @pytest.fixture(scope="module")
