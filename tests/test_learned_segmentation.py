@@ -139,7 +139,7 @@ def test_the_segmenter_refuses_absent_objects_and_bad_frames(trained):
     bad[3, 3] = np.nan
     with pytest.raises(InvalidObservation, match="NaN"):
         seg.segment(replace(obs, depth=bad), "ball")
-    with pytest.raises(SegmentationFailed, match="empty"):
+    with pytest.raises(ConfigError, match="non-empty"):
         seg.segment(obs, "  ")
     with pytest.raises(ConfigError):
         LearnedSegmenter(model, threshold=1.5)

@@ -53,7 +53,7 @@ class LearnedSegmenter:
         rgb, depth = frame_arrays(observation)
         label = normalise_label(object_name)
         if not label:
-            raise SegmentationFailed("empty object name; say which object to segment")
+            raise ConfigError(f"object_name must be a non-empty noun such as 'mug', got {object_name!r}")
         cfg = self.model.config
         H, W = depth.shape
         image = image_tensor(torch.as_tensor(rgb)[None], torch.as_tensor(depth)[None])

@@ -120,6 +120,14 @@ def record_demo(task: Task, rng: np.random.Generator, depth_noise: bool = False)
     seed = int(rng.integers(2**31))
     episode = make_episode(task, np.random.default_rng(seed), render=True, depth_noise=depth_noise,
                            phrasing=0)
+    try:
+        return _record(task, episode, seed, t0)
+    finally:
+        episode.world.close()  # release its GL context now, not whenever it is garbage-collected
+
+
+def _record(task: Task, episode: Episode, seed: int, t0: float) -> Demo:
+    """The demo of one built episode (see `record_demo`)."""
     world = episode.world
     traj = world_keyframes(task, world.object_pose(task.target), episode.T_tcp_held)
     # The first frame is taken with the arm still at home, as at test time, so the arm does not
