@@ -70,6 +70,20 @@ class IKFailed(PlanningFailed):
     """Inverse kinematics found no joint configuration for the goal pose."""
 
 
+class SafetyViolation(MT3Error):
+    """A commanded motion breaks a safety limit (`mt3.robot.safety`); the robot did not make it.
+
+    step: the index of the offending action or trajectory pose (None: a single command). pose: its
+    (4, 4) T_world_ee as nested lists (None for a gripper command). limit: the limit's name in
+    `SafetyLimits`. value, bound: what was measured and what is allowed.
+    """
+
+    def __init__(self, message: str, *, limit: str, step: int | None = None, pose: list | None = None,
+                 value: float | None = None, bound: float | None = None):
+        self.limit, self.step, self.pose, self.value, self.bound = limit, step, pose, value, bound
+        super().__init__(message)
+
+
 class SimError(MT3Error):
     """The simulator could not build or run the requested scene or task."""
 

@@ -11,7 +11,7 @@ import numpy as np
 from mt3.eval.rollout import Rollout
 from mt3.geometry import se3
 
-STAGES = ("retrieval", "segmentation", "pose estimation", "planning", "execution")
+STAGES = ("retrieval", "segmentation", "pose estimation", "planning", "safety", "execution")
 
 
 @dataclass(frozen=True)
@@ -93,7 +93,8 @@ def attribute(
 
     Retrieval is wrong when the retrieved demo is of another micro skill or object category;
     pose estimation when the estimator refused, or the alignment pose / the moved demo cloud is off by
-    more than the thresholds; planning when motion planning raised; execution otherwise (everything
+    more than the thresholds; planning when motion planning raised; safety when the safety monitor
+    refused a motion of a decision that was otherwise right; execution otherwise (everything
     upstream was right but the task failed). Segmentation is wrong when it raised, or when its first
     mask (`mask_iou` with the true target, from `SegmentationAudit`) overlaps the target too little
     (another object, or half of it).
@@ -121,8 +122,8 @@ def attribute(
         out.stage = "retrieval"
     elif rollout.error_stage == "pose estimation" or _pose_off(out, thresholds):
         out.stage = "pose estimation"
-    elif rollout.error_stage == "planning":
-        out.stage = "planning"
+    elif rollout.error_stage in ("planning", "safety"):
+        out.stage = rollout.error_stage
     else:
         out.stage = "execution"
     return out

@@ -44,6 +44,13 @@ class ShiftedRobot:
         report = self.robot.plan_to(self.G_inv @ T_world_ee)
         return dataclasses.replace(report, T_world_ee_reached=self.G @ report.T_world_ee_reached)
 
+    def joint_positions(self) -> np.ndarray:
+        return self.robot.joint_positions()
+
+    def reachability(self) -> Any:
+        """The robot's reachability check, for poses in the new frame."""
+        return self.robot.reachability().in_frame(self.G_inv)
+
 
 def shifted_observation(obs: Observation, T_new_world: np.ndarray) -> Observation:
     """The observation's camera and end-effector poses in the new frame (images unchanged)."""

@@ -9,11 +9,13 @@ from mt3.errors import (
     PlanningFailed,
     RegistrationFailed,
     RetrievalFailed,
+    SafetyViolation,
     SegmentationFailed,
     UnknownSkillError,
 )
 from mt3.policies.base import Plan, Policy
 from mt3.robot.protocol import GRIPPER_CLOSED, GRIPPER_OPEN, Robot
+from mt3.robot.safety import SafetyMonitor
 
 # Which pipeline stage an exception means failed. Order matters: subclasses first.
 FAILURE_STAGES: tuple[tuple[type[Exception], str], ...] = (
@@ -22,6 +24,7 @@ FAILURE_STAGES: tuple[tuple[type[Exception], str], ...] = (
     (SegmentationFailed, "segmentation"),
     (RegistrationFailed, "pose estimation"),
     (PlanningFailed, "planning"),
+    (SafetyViolation, "safety"),
 )
 
 
@@ -60,6 +63,8 @@ def run_policy(policy: Policy, robot: Robot, command: str, *, max_steps: int = 9
     The first observation is always captured. Afterwards an open-loop policy
     (`policy.closed_loop == False`) gets the first images with the current EE pose, so the
     camera is not rendered every step; a closed-loop policy gets a fresh capture each step.
+    On a `SafetyMonitor` the plan's committed open-loop motion is vetted after `reset`, before any
+    motion, and every command is checked as it goes (a SafetyViolation ends the episode, "safety").
     Pipeline errors (see FAILURE_STAGES) end the episode and are recorded with their stage;
     anything else is a bug and propagates.
     """
@@ -75,6 +80,10 @@ def run_policy(policy: Policy, robot: Robot, command: str, *, max_steps: int = 9
         t = time.perf_counter()
         plan = policy.reset(observation, command)
         timings["decision_s"] += time.perf_counter() - t
+        if isinstance(robot, SafetyMonitor):
+            t = time.perf_counter()
+            robot.check_plan(plan)
+            timings["safety_s"] = time.perf_counter() - t
         while steps < max_steps:
             t = time.perf_counter()
             action = policy.act(observation)

@@ -38,6 +38,8 @@ from mt3.eval.parallel import executor
 from mt3.eval.rollout import run_policy
 from mt3.eval.report import write_report
 from mt3.robot.protocol import Observation
+from mt3.robot.safety import SafetyLimits, SafetyMonitor
+from mt3.robot.workspace import Workspace
 
 #: Scene streams: demo k of a task uses scene_rng(task, k); evaluation rollout k uses EVAL_STREAM + k.
 EVAL_STREAM = 1000
@@ -76,6 +78,7 @@ class BenchConfig:
     workers: int = 1  # parallel jobs: 1 runs in process, more on a local Ray instance (mt3.eval.parallel)
     ray_address: str | None = None  # join this Ray cluster instead ("auto" or "host:port")
     resume: bool = False  # keep the run's store and journal; run only the episodes not yet journaled
+    safety: bool = True  # every command through mt3.robot.safety.SafetyMonitor (default limits, the known table)
 
     def __post_init__(self) -> None:
         plain_fields(self)
@@ -216,12 +219,16 @@ def _truth_of_demo(store, demo_id: str | None) -> tuple[Truth | None, np.ndarray
 
 def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps: int,
                      depth_noise: bool = True, T_new_world: np.ndarray | None = None,
-                     audit: SegmentationAudit | None = None, planning_scene: str = "observed") -> dict[str, Any]:
+                     audit: SegmentationAudit | None = None, planning_scene: str = "observed",
+                     workspace: Workspace | None = None) -> dict[str, Any]:
     """Run evaluation rollout k of `task` with `policy`; return the episode record. With `T_new_world`
     the policy sees the robot in that frame (`mt3.eval.frames.ShiftedRobot`); the record's poses too.
     `audit`: the policy's segmenter, wrapped, so its first mask is scored against the true target.
-    `planning_scene`: what the robot plans around (`mt3.sim.robot.SimRobot`)."""
+    `planning_scene`: what the robot plans around (`mt3.sim.robot.SimRobot`). `workspace`: the
+    demos' workspace; given, every command goes through a `SafetyMonitor` over it (the table's height
+    is the scene's, known like the planner's table)."""
     from mt3.sim.objects.base import instance_seed
+    from mt3.sim.scene import TABLE_HEIGHT
     from mt3.tasks.episode import make_episode
 
     t0 = time.perf_counter()
@@ -239,6 +246,8 @@ def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps:
         gt = task.ground_truth(episode.world)
         live = Truth(task.skill.name, task.instance.category, task.instance.id, G @ gt["T_world_obj"])
         robot = episode.robot if T_new_world is None else ShiftedRobot(episode.robot, T_new_world)
+        if workspace is not None:
+            robot = SafetyMonitor(robot, workspace, SafetyLimits(table_z=float((G @ [0, 0, TABLE_HEIGHT, 1])[2])))
         if audit is not None:
             audit.start(task.target)
         rollout = run_policy(policy, robot, episode.command, max_steps=max_steps)
@@ -261,7 +270,14 @@ def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps:
                       task.secondary.category, task.secondary.index, task.secondary.seed),
                   "scene": suite.scene_seed(task, stream)},
         "hidden_fraction": episode.info.get("hidden_fraction"),
+        "safety": None if workspace is None else safety_record(robot),
     }
+
+
+def safety_record(monitor: SafetyMonitor) -> dict[str, Any]:
+    """Whether the robot moved, and the violations the monitor raised (limit, step, value, bound)."""
+    return {"moved": monitor.moved, "violations": [{"limit": v.limit, "step": v.step, "value": v.value,
+                                                    "bound": v.bound} for v in monitor.violations]}
 
 
 def run_bench(config: BenchConfig, progress: ProgressFn | None = None) -> Path:
@@ -452,8 +468,8 @@ class _Evaluator:
         self.store = DemoStore(Path(run_dir) / "store", create=False)
         parts = default_components(config.encoder, config.estimator, config.segmenter)
         self.audit = SegmentationAudit(parts["segmenter"])
-        perception = default_components(config.encoder, parts["estimator"], self.audit,
-                                        workspace=derived_workspace(self.store))
+        self.workspace = derived_workspace(self.store)
+        perception = default_components(config.encoder, parts["estimator"], self.audit, workspace=self.workspace)
         self.policy = make_policy(method, self.store, checkpoint=checkpoint, **perception)
 
 
@@ -466,7 +482,8 @@ def _episode_job(config: BenchConfig, run_dir: str, token: str, method: str, che
                lambda: _Evaluator(config, run_dir, method, checkpoint))
     T_new_world = None if config.world_shift is None else world_shift(*config.world_shift)
     return plain_record(evaluate_episode(ev.policy, method, suite, suite[task_id], k, ev.store, config.max_steps,
-                                         config.depth_noise, T_new_world, ev.audit, config.planning_scene))
+                                         config.depth_noise, T_new_world, ev.audit, config.planning_scene,
+                                         ev.workspace if config.safety else None))
 
 
 def _write_timings(path: Path, records: list[dict[str, Any]]) -> None:

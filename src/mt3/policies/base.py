@@ -34,6 +34,17 @@ class Action:
 
 
 @dataclass
+class OpenLoopMotion:
+    """The motion an open-loop policy commits to at reset, vetted whole before its first step
+    (`mt3.robot.safety.SafetyMonitor.check_plan`). T_world_ee: (N, 4, 4). gripper: (N,) 0 open .. 1 closed.
+    rate_hz: samples per second."""
+
+    T_world_ee: np.ndarray
+    gripper: np.ndarray
+    rate_hz: float
+
+
+@dataclass
 class Plan:
     """Everything needed to explain a decision (filled by the phases as they run)."""
 
@@ -49,13 +60,15 @@ class Plan:
     inlier_rmse: float | None = None
     T_world_ee_align: np.ndarray | None = None
     points_live_world: np.ndarray | None = None
+    motion: OpenLoopMotion | None = None
     timings: dict[str, float] = field(default_factory=dict)
     extras: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
-        """JSON-serialisable summary (arrays as nested lists; the live cloud is omitted)."""
+        """JSON-serialisable summary (arrays as nested lists; the live cloud and the motion are omitted)."""
         out = asdict(self)
         out.pop("points_live_world")
+        out.pop("motion")
         for key, value in list(out.items()):
             if isinstance(value, np.ndarray):
                 out[key] = value.tolist()
@@ -109,6 +122,9 @@ class PhasedPolicy:
         self._command = command
         self._in_interaction = False
         self.alignment.reset(observation, command, self._plan)
+        planned = getattr(self.interaction, "planned_motion", None)   # an open-loop interaction's commitment
+        if planned is not None:
+            self._plan.motion = planned(self._plan)
         return self._plan
 
     def act(self, observation: Observation) -> Action:

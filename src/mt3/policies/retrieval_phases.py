@@ -16,8 +16,9 @@ import numpy as np
 
 from mt3.data.demo import Demo
 from mt3.errors import ConfigError, InvalidTransform, RegistrationFailed, RetrievalFailed
-from mt3.policies.base import Action, Plan
-from mt3.policies.transfer import ee_frame_deltas, replay_targets, resample_trajectory, transfer_alignment
+from mt3.policies.base import Action, OpenLoopMotion, Plan
+from mt3.policies.transfer import (ee_frame_deltas, replay_targets, resample_trajectory, transfer_alignment,
+                                   transfer_trajectory)
 from mt3.retrieval.hierarchical import HierarchicalRetriever
 from mt3.robot.protocol import Observation
 
@@ -185,15 +186,29 @@ class ReplayInteraction:
         else:
             raise RetrievalFailed("ReplayInteraction needs plan.demo_id from a retrieval alignment phase, "
                                   "or a RetrievalStep to retrieve the demo itself")
-        T_demo, gripper = demo.T_world_ee, np.asarray(demo.gripper, dtype=np.float64)
-        if self.control_hz is not None and abs(self.control_hz - demo.rate_hz) > 1e-9:
-            T_demo, gripper = resample_trajectory(T_demo, gripper, demo.timestamps, self.control_hz)
+        T_demo, gripper, _ = self._demo_motion(demo)
         T_start = np.asarray(observation.T_world_ee, dtype=np.float64)
         self._targets = replay_targets(T_start, ee_frame_deltas(T_demo))
         self._gripper = gripper
         self._i = 1
         plan.extras["replay_start"] = T_start.tolist()
         plan.extras["replay_steps"] = int(len(self._targets) - 1)
+
+    def _demo_motion(self, demo: Demo) -> tuple[np.ndarray, np.ndarray, float]:
+        """The demo's T_world_ee (N, 4, 4) and gripper (N,), re-timed at control_hz if that differs; the rate."""
+        T_demo, gripper = demo.T_world_ee, np.asarray(demo.gripper, dtype=np.float64)
+        if self.control_hz is not None and abs(self.control_hz - demo.rate_hz) > 1e-9:
+            T_demo, gripper = resample_trajectory(T_demo, gripper, demo.timestamps, self.control_hz)
+            return T_demo, gripper, self.control_hz
+        return T_demo, gripper, demo.rate_hz
+
+    def planned_motion(self, plan: Plan) -> OpenLoopMotion | None:
+        """What this replay will do once the alignment pose is reached: the demo moved with the object,
+        `T_delta @ T_i`; None when no retrieval alignment estimated `T_delta` (BC-Ret aligns by BC)."""
+        if plan.T_delta is None or plan.demo_id is None:
+            return None
+        T_demo, gripper, rate = self._demo_motion(self.demos.get(plan.demo_id))
+        return OpenLoopMotion(transfer_trajectory(plan.T_delta, T_demo), gripper, rate)
 
     def act(self, observation: Observation) -> Action | None:
         """The next replay target with the demo's gripper state at that step; done=True on the last."""

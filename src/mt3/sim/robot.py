@@ -15,6 +15,7 @@ from mt3.errors import ConfigError, IKFailed, PlanningFailed, SimError
 from mt3.robot.ik import DifferentialIK, IKConfig
 from mt3.robot.planning import PlannerConfig, ValidityFn, plan
 from mt3.robot.protocol import GripperCommand, MotionReport, Observation
+from mt3.robot.safety import Reachability
 from mt3.sim import assets
 from mt3.sim.observed_scene import (ObservedScene, ObservedSceneConfig, VoxelPools, add_voxel_pools,
                                     check_planning_scene, observe)
@@ -153,6 +154,17 @@ class SimRobot:
 
     def capture(self) -> Observation:
         return self.world.capture()
+
+    # ------------------------------------------------------------------ for the safety monitor
+    def joint_positions(self) -> np.ndarray:
+        """The arm's joint angles (7,), in `assets.ARM_JOINTS` order."""
+        return self.world.arm_qpos()
+
+    def reachability(self) -> Reachability:
+        """Its own IK over the arm (mink), seeded like `solve_ik`: the ready posture, then home."""
+        ik = DifferentialIK(_ik_model(), TCP_SITE, assets.ARM_JOINTS, posture=assets.READY_QPOS,
+                            config=self.ik.config)
+        return Reachability(ik, [assets.READY_QPOS, self.world.home_qpos])
 
     # ------------------------------------------------------------------ planning
     def _contact_pairs(self, data: mujoco.MjData) -> dict[tuple[int, int], float]:
