@@ -18,7 +18,7 @@ import mt3  # noqa: F401  (first: it makes rendering headless before mujoco is i
 import numpy as np
 
 from mt3.errors import SegmentationFailed, SimError
-from mt3.eval.runner import EVAL_STREAM
+from mt3.eval.evaluation import EVAL_STREAM
 from mt3.perception.learned_segmentation import LearnedSegmenter
 from mt3.tasks.episode import make_episode
 from mt3.tasks.suite import TaskSuite, suite_config

@@ -21,7 +21,7 @@ def test_records_round_trip_in_order(tmp_path):
     for r in records:
         journal.append(r)
     back = journal.read()
-    assert [episode_key(r) for r in back] == [("mt3", "open drawer/drawer-00", k) for k in range(3)]
+    assert [episode_key(r) for r in back] == [("mt3", "open drawer/drawer-00", k, "") for k in range(3)]
     assert back == [plain_record(r) for r in records] and back[0]["T"] == [[1.0, 0.0], [0.0, 1.0]]
     assert journal.path.read_text().count("\n") == 3
 

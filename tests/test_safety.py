@@ -98,7 +98,7 @@ def test_each_limit_refuses_the_command_before_the_robot_makes_it(robot, limit, 
     m = monitor(robot)
     with pytest.raises(SafetyViolation) as info:
         m.servo(target(robot.ee_pose()))
-    assert info.value.limit == limit and "did not move" in str(info.value)
+    assert info.value.limit == limit and "not sent to the robot" in str(info.value)
     assert robot.commands == [] and not m.moved and m.violations == [info.value]
 
 
@@ -194,3 +194,14 @@ def test_a_robot_without_ik_needs_reachability_or_an_explicit_opt_out():
     assert SafetyMonitor(NoIK(), WORKSPACE, SafetyLimits(check_reach=False)).reachability is None
     with pytest.raises(ConfigError, match="max_speed"):
         SafetyLimits(max_speed=float("nan"))
+
+
+def test_a_lagging_arm_is_not_mistaken_for_a_fast_command_after_a_gripper_change(robot):
+    m = monitor(robot)
+    T0 = robot.ee_pose()
+    robot.servo = lambda T: robot.commands.append("servo")   # the arm is stuck (in contact): it lags its targets
+    for i in range(1, 8):
+        m.servo(shifted(T0, dx=0.01 * i))                     # 0.3 m/s commanded; 7 cm behind by now
+    m.gripper("close")
+    m.servo(shifted(T0, dx=0.08))
+    assert robot.commands == ["servo"] * 7 + ["close", "servo"] and not m.violations

@@ -62,7 +62,7 @@ def test_shipped_regressor_is_deterministic():
 def test_shipped_segmenter_finds_the_target_of_a_benchmark_scene():
     """A quick-suite evaluation scene (benchmark instances, never training ones): the target's
     noun gives a mask on the target. (An absent noun still often gets pixels: see the model card.)"""
-    from mt3.eval.runner import EVAL_STREAM
+    from mt3.eval.evaluation import EVAL_STREAM
     from mt3.tasks.episode import make_episode
     from mt3.tasks.suite import TaskSuite, suite_config
 

@@ -68,6 +68,12 @@ def _floats(text: Optional[str], n: int, option: str) -> Optional[tuple[float, .
     return values
 
 
+def _fault_names() -> list[str]:
+    from mt3.eval.faults import FAULTS
+
+    return list(FAULTS)
+
+
 @app.command()
 def bench(
     suite: str = typer.Option("quick", help="Preset: quick (default, <= 10 min), standard, controlled (yaw ±180°)."),
@@ -92,6 +98,8 @@ def bench(
     workers: Optional[int] = typer.Option(None, help="Parallel demo and episode jobs. 1 runs in this process; more run as Ray tasks on a local Ray instance (about 10 s to start and warm up). Default: the machine's cores, at most one per 2 GiB of memory and per 12 demos + episodes (a small run stays in process). Results do not depend on it."),
     ray_address: Optional[str] = typer.Option(None, help="Join this Ray cluster (auto or HOST:PORT) instead of starting one; its CPUs set the parallelism. Needs mt3 on every node and --out on a shared file system."),
     resume: bool = typer.Option(False, help="Go on with a killed run of this --name: keep its demos and checkpoints, skip the episodes in its episodes.jsonl."),
+    faults: Optional[str] = typer.Option(None, help="Comma-separated faults, each run on every applicable episode again: " + ", ".join(_fault_names()) + " (mt3.eval.faults)."),
+    safety: bool = typer.Option(True, help="Check every command with the safety monitor (mt3.robot.safety) and vet open-loop plans before they move."),
 ) -> None:
     """Record one demo per task, teach MT3 (and any other method), evaluate on fresh scenes, write a report."""
     from mt3.eval.parallel import default_workers
@@ -105,7 +113,7 @@ def bench(
                         checkpoints=dict(c.split("=", 1) for c in checkpoint) or None, encoder=encoder,
                         estimator=estimator, world_shift=_floats(world_shift, 4, "--world-shift"),
                         segmenter=segmenter, planning_scene=planning_scene, workers=workers,
-                        ray_address=ray_address, resume=resume)
+                        ray_address=ray_address, resume=resume, faults=_csv(faults), safety=safety)
         if workers is None:
             config.workers = default_workers(config.n_jobs())
         run_dir = run_bench(config, progress=rich_progress)

@@ -114,19 +114,28 @@ def attribute(
             out.surface_error_m = surface_error(plan.T_delta, T_delta_true, points_demo_world)
     if success:
         return out
+    wrong = wrong_decision(out, thresholds)
     if rollout.error_stage in ("retrieval", "segmentation"):
         out.stage = rollout.error_stage
-    elif mask_iou is not None and mask_iou < thresholds.mask_iou:
-        out.stage = "segmentation"
-    elif out.same_skill is False or out.same_category is False:
-        out.stage = "retrieval"
-    elif rollout.error_stage == "pose estimation" or _pose_off(out, thresholds):
+    elif wrong in ("segmentation", "retrieval"):
+        out.stage = wrong
+    elif rollout.error_stage == "pose estimation" or wrong == "pose estimation":
         out.stage = "pose estimation"
     elif rollout.error_stage in ("planning", "safety"):
         out.stage = rollout.error_stage
     else:
         out.stage = "execution"
     return out
+
+
+def wrong_decision(a: Attribution, thresholds: AttributionThresholds = AttributionThresholds()) -> str | None:
+    """The first stage whose decision the ground truth says is wrong (segmentation, retrieval, pose
+    estimation), whether or not the episode then failed; None when every decision was right or unknown."""
+    if a.mask_iou is not None and a.mask_iou < thresholds.mask_iou:
+        return "segmentation"
+    if a.same_skill is False or a.same_category is False:
+        return "retrieval"
+    return "pose estimation" if _pose_off(a, thresholds) else None
 
 
 def _pose_off(a: Attribution, t: AttributionThresholds) -> bool:

@@ -55,7 +55,7 @@ def explain_episode(run: Path, index: int, out: Path | None = None) -> list[Path
 
     from mt3.data.store import DemoStore
     from mt3.eval.frames import shifted_observation, world_shift
-    from mt3.eval.runner import EVAL_STREAM
+    from mt3.eval.evaluation import EVAL_STREAM
     from mt3.tasks.episode import make_episode
     from mt3.tasks.suite import SuiteConfig, TaskSuite
 

@@ -17,12 +17,12 @@ import numpy as np
 
 from mt3.errors import JournalError
 
-EpisodeKey = tuple[str, str, int]  # (method, task id, rollout index)
+EpisodeKey = tuple[str, str, int, str]  # (method, task id, rollout index, fault or "")
 
 
 def episode_key(record: dict[str, Any]) -> EpisodeKey:
-    """The (method, task, rollout) key of an episode record."""
-    return str(record["method"]), str(record["task"]), int(record["rollout"])
+    """The (method, task, rollout, fault) key of an episode record ("" for a clean episode)."""
+    return str(record["method"]), str(record["task"]), int(record["rollout"]), str(record.get("fault") or "")
 
 
 def plain_record(record: dict[str, Any]) -> dict[str, Any]:

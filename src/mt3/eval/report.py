@@ -1,7 +1,8 @@
 """Turn episode records into `results.json`, `report.md` and a success-by-macro-skill plot.
 
 An episode record is a flat dict with at least: method, task, skill, macro, split ("seen"|"unseen"),
-success (bool), failure (stage or None), timings {decision_s, planning_s, motion_s, episode_s}.
+success (bool), failure (stage or None), timings {decision_s, planning_s, motion_s, episode_s}; an
+episode under an injected fault has `fault` set and counts only in the fault table (`fault_report`).
 """
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from mt3.eval.attribution import STAGES
+from mt3.eval.fault_report import fault_lines, fault_rows
 from mt3.eval.stats import Proportion, two_proportion_z_test, wilson_interval
 
 
@@ -85,7 +87,13 @@ def _ms(q: dict[str, float] | None) -> str:
     return "n/a" if q is None else f"{1000 * q['median']:.0f} / {1000 * q['p90']:.0f}"
 
 
+def clean(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The episodes without an injected fault (the success, attribution and timing tables are theirs)."""
+    return [r for r in records if not r.get("fault")]
+
+
 def render_markdown(records: list[dict[str, Any]], config: dict[str, Any]) -> str:
+    everything, records = records, clean(records)
     summary = summarise(records)
     methods = list(summary)
     lines = [
@@ -121,7 +129,8 @@ def render_markdown(records: list[dict[str, Any]], config: dict[str, Any]) -> st
         "Each failed episode is classed by the first stage that went wrong, against simulator ground "
         "truth: **retrieval** (wrong micro skill or object category retrieved, or no demo), "
         "**segmentation**, **pose estimation** (alignment pose off the true transferred pose, or the "
-        "estimator refused to move), **planning** (no collision-free motion) or **execution** "
+        "estimator refused to move), **planning** (no collision-free motion), **safety** (the safety "
+        "monitor refused a motion of an otherwise right decision) or **execution** "
         "(everything upstream was right, yet the interaction failed).",
         "",
         "| method | " + " | ".join(STAGES) + " |",
@@ -135,6 +144,7 @@ def render_markdown(records: list[dict[str, Any]], config: dict[str, Any]) -> st
     for m in methods:
         t = summary[m]["timings"]
         lines.append(f"| {m} | {_ms(t['decision_s'])} | {_ms(t['planning_s'])} | {_ms(t['motion_s'])} | {_ms(t['episode_s'])} |")
+    lines += fault_lines(everything)
     lines += _seed_lines(records)
     if len(methods) > 1:
         ref = methods[0]
@@ -207,10 +217,11 @@ def write_report(run_dir: Path, records: list[dict[str, Any]], config: dict[str,
         "report": run_dir / "report.md",
         "plot": run_dir / "success_by_macro.png",
     }
-    payload = {"config": config, "summary": summarise(records), "episodes": records}
+    payload = {"config": config, "summary": summarise(clean(records)), "faults": fault_rows(records),
+               "episodes": records}
     paths["results"].write_text(json.dumps(payload, indent=1, default=_json_default))
     paths["report"].write_text(render_markdown(records, config))
-    plot_by_macro(records, paths["plot"])
+    plot_by_macro(clean(records), paths["plot"])
     return paths
 
 

@@ -11,6 +11,7 @@ from mt3.errors import (
     RetrievalFailed,
     SafetyViolation,
     SegmentationFailed,
+    StoreError,
     UnknownSkillError,
 )
 from mt3.policies.base import Plan, Policy
@@ -21,6 +22,7 @@ from mt3.robot.safety import SafetyMonitor
 FAILURE_STAGES: tuple[tuple[type[Exception], str], ...] = (
     (UnknownSkillError, "retrieval"),
     (RetrievalFailed, "retrieval"),
+    (StoreError, "retrieval"),   # the retrieved demo could not be read
     (SegmentationFailed, "segmentation"),
     (RegistrationFailed, "pose estimation"),
     (PlanningFailed, "planning"),

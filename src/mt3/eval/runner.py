@@ -31,20 +31,15 @@ from mt3.api import (DEFAULT_ENCODER, DEFAULT_ESTIMATOR, DEFAULT_SEGMENTER, ENCO
                      SEGMENTER_CHOICES, default_components, derived_workspace, embed_store)
 from mt3.config import plain_fields
 from mt3.errors import ConfigError, JournalError, SegmentationFailed, SimError
-from mt3.eval.frames import ShiftedRobot, shifted_demo, world_shift
-from mt3.eval.attribution import SegmentationAudit, Truth, attribute
+from mt3.eval.attribution import SegmentationAudit
+from mt3.eval.evaluation import EpisodeSetup, evaluate_episode, fault_applies
+from mt3.eval.faults import FaultySegmenter, break_store, check_faults
+from mt3.eval.frames import shifted_demo, world_shift
 from mt3.eval.journal import EpisodeJournal, episode_key, plain_record
 from mt3.eval.parallel import executor
-from mt3.eval.rollout import run_policy
 from mt3.eval.report import write_report
 from mt3.robot.protocol import Observation
-from mt3.robot.safety import SafetyLimits, SafetyMonitor
-from mt3.robot.workspace import Workspace
 
-#: Scene streams: demo k of a task uses scene_rng(task, k); evaluation rollout k uses EVAL_STREAM + k.
-EVAL_STREAM = 1000
-RETRY_STREAM = 500      # a redrawn evaluation scene uses EVAL_STREAM + k + RETRY_STREAM * attempt
-SCENE_ATTEMPTS = 3
 #: BenchConfig fields that say how a run executes, not what it computes (a resumed run may change them).
 EXECUTION_FIELDS = ("workers", "ray_address", "resume", "out")
 
@@ -79,6 +74,7 @@ class BenchConfig:
     ray_address: str | None = None  # join this Ray cluster instead ("auto" or "host:port")
     resume: bool = False  # keep the run's store and journal; run only the episodes not yet journaled
     safety: bool = True  # every command through mt3.robot.safety.SafetyMonitor (default limits, the known table)
+    faults: tuple[str, ...] = ()  # each also runs every episode again under it (mt3.eval.faults.FAULTS)
 
     def __post_init__(self) -> None:
         plain_fields(self)
@@ -95,6 +91,7 @@ class BenchConfig:
             self.skills = tuple(self.skills)
         if self.indices is not None:
             self.indices = tuple(self.indices)
+        self.faults = check_faults(tuple(self.faults))
         if self.world_shift is not None:
             self.world_shift = tuple(float(v) for v in self.world_shift)
             if len(self.world_shift) != 4:
@@ -124,7 +121,8 @@ class BenchConfig:
 
         suite = TaskSuite(self.suite_config())
         seen = sum(t.split == "seen" for t in suite)
-        return seen * self.demos_per_task + len(suite) * self.rollouts * len(self.methods)
+        episodes = sum(fault_applies(f, t) for f in (None, *self.faults) for t in suite)
+        return seen * self.demos_per_task + episodes * self.rollouts * len(self.methods)
 
     def identity(self) -> dict[str, Any]:
         """What the run computes (to_dict without EXECUTION_FIELDS), as JSON reads it back: a resumed
@@ -203,81 +201,6 @@ def demo_observation(demo) -> Observation:
     """The demo's first frame as an Observation (no masks: what a segmenter may look at)."""
     return Observation(rgb=demo.rgb, depth=demo.depth, K=demo.K, T_world_cam=demo.T_world_cam,
                        T_world_ee=demo.T_world_ee[0], gripper=float(demo.gripper[0]))
-
-
-def _truth_of_demo(store, demo_id: str | None) -> tuple[Truth | None, np.ndarray | None, np.ndarray | None]:
-    """The retrieved demo's ground truth, first EE pose and object cloud (None when unknown)."""
-    if demo_id is None:
-        return None, None, None
-    demo = store.get(demo_id)
-    meta = demo.metadata
-    if "T_world_obj" not in meta:
-        return None, None, None
-    truth = Truth(demo.skill, meta.get("category", ""), meta.get("instance", ""), np.asarray(meta["T_world_obj"]))
-    return truth, demo.T_world_ee[0], store.points(demo_id)
-
-
-def evaluate_episode(policy, method: str, suite, task, k: int, store, max_steps: int,
-                     depth_noise: bool = True, T_new_world: np.ndarray | None = None,
-                     audit: SegmentationAudit | None = None, planning_scene: str = "observed",
-                     workspace: Workspace | None = None) -> dict[str, Any]:
-    """Run evaluation rollout k of `task` with `policy`; return the episode record. With `T_new_world`
-    the policy sees the robot in that frame (`mt3.eval.frames.ShiftedRobot`); the record's poses too.
-    `audit`: the policy's segmenter, wrapped, so its first mask is scored against the true target.
-    `planning_scene`: what the robot plans around (`mt3.sim.robot.SimRobot`). `workspace`: the
-    demos' workspace; given, every command goes through a `SafetyMonitor` over it (the table's height
-    is the scene's, known like the planner's table)."""
-    from mt3.sim.objects.base import instance_seed
-    from mt3.sim.scene import TABLE_HEIGHT
-    from mt3.tasks.episode import make_episode
-
-    t0 = time.perf_counter()
-    for attempt in range(SCENE_ATTEMPTS):   # a scene that cannot be built is redrawn, seeded
-        stream = EVAL_STREAM + k + RETRY_STREAM * attempt
-        try:
-            episode = make_episode(task, suite.scene_rng(task, stream), depth_noise=depth_noise,
-                                   planning_scene=planning_scene)
-            break
-        except SimError:
-            if attempt == SCENE_ATTEMPTS - 1:
-                raise
-    try:
-        G = np.eye(4) if T_new_world is None else T_new_world
-        gt = task.ground_truth(episode.world)
-        live = Truth(task.skill.name, task.instance.category, task.instance.id, G @ gt["T_world_obj"])
-        robot = episode.robot if T_new_world is None else ShiftedRobot(episode.robot, T_new_world)
-        if workspace is not None:
-            robot = SafetyMonitor(robot, workspace, SafetyLimits(table_z=float((G @ [0, 0, TABLE_HEIGHT, 1])[2])))
-        if audit is not None:
-            audit.start(task.target)
-        rollout = run_policy(policy, robot, episode.command, max_steps=max_steps)
-        success = episode.settle_and_check() and rollout.completed
-    finally:
-        episode.world.close()
-    demo_truth, T_demo0, points_demo = _truth_of_demo(store, rollout.plan.demo_id if rollout.plan else None)
-    attribution = attribute(rollout, success, live, demo_truth, T_demo0, points_demo_world=points_demo,
-                            mask_iou=None if audit is None else audit.first_iou)
-    timings = {**rollout.timings, "episode_s": time.perf_counter() - t0}
-    return {
-        "method": method, "task": task.id, "skill": task.skill.name, "macro": task.skill.macro,
-        "category": task.instance.category, "instance": task.instance.id, "split": task.split,
-        "rollout": k, "command": episode.command, "success": bool(success), "failure": attribution.stage,
-        "attribution": attribution.to_json(), "error": rollout.error, "n_steps": rollout.n_steps,
-        "timings": timings, "plan": rollout.plan.to_json() if rollout.plan else None,
-        "truth": {"T_world_obj": live.T_world_obj.tolist()},
-        "seeds": {"instance": instance_seed(task.instance.category, task.instance.index, task.instance.seed),
-                  "secondary": None if task.secondary is None else instance_seed(
-                      task.secondary.category, task.secondary.index, task.secondary.seed),
-                  "scene": suite.scene_seed(task, stream)},
-        "hidden_fraction": episode.info.get("hidden_fraction"),
-        "safety": None if workspace is None else safety_record(robot),
-    }
-
-
-def safety_record(monitor: SafetyMonitor) -> dict[str, Any]:
-    """Whether the robot moved, and the violations the monitor raised (limit, step, value, bound)."""
-    return {"moved": monitor.moved, "violations": [{"limit": v.limit, "step": v.step, "value": v.value,
-                                                    "bound": v.bound} for v in monitor.violations]}
 
 
 def run_bench(config: BenchConfig, progress: ProgressFn | None = None) -> Path:
@@ -395,14 +318,15 @@ def _checkpoints(config: BenchConfig, store, run_dir: Path) -> dict[str, str]:
 
 def _evaluate(ex, config: BenchConfig, suite, run_dir: Path, token: str, checkpoints: dict[str, str],
               journal: EpisodeJournal, progress: ProgressFn) -> list[dict[str, Any]]:
-    """Every (method, task, rollout) episode not yet in the journal, as jobs, journaled as they finish;
-    returns all of the run's records in (method, task, rollout) order."""
-    order = {(m, t.id, k): i for i, (m, t, k) in enumerate(
-        (m, t, k) for m in config.methods for t in suite for k in range(config.rollouts))}
+    """Every (method, task, rollout, fault) episode not yet in the journal, as jobs, journaled as they finish;
+    returns all of the run's records in (fault, method, task, rollout) order, clean episodes first."""
+    order = {(m, t.id, k, f or ""): i for i, (f, m, t, k) in enumerate(
+        (f, m, t, k) for f in (None, *config.faults) for m in config.methods for t in suite
+        for k in range(config.rollouts) if fault_applies(f, t))}
     done = {episode_key(r): r for r in journal.read() if episode_key(r) in order}
     todo = [key for key in order if key not in done]
     where = str(run_dir.resolve())   # a worker's working directory may be another
-    jobs = [(config, where, token, m, checkpoints.get(m), task, k) for m, task, k in todo]
+    jobs = [(config, where, token, m, checkpoints.get(m), task, k, f or None) for m, task, k, f in todo]
     with progress("evaluating " + ", ".join(config.methods), len(order)) as bar:
         for _ in done:
             bar.advance()
@@ -459,31 +383,49 @@ def _demo_job(config: BenchConfig, task_id: str, k: int) -> tuple[Any, list[dict
 
 
 class _Evaluator:
-    """One method's policy over a run's store, with the perception parts `run_bench` gives it."""
+    """One method's policy over a demo store, with the perception parts `run_bench` gives it: the
+    segmenter under a `FaultySegmenter` (mask faults) under a `SegmentationAudit`."""
 
-    def __init__(self, config: BenchConfig, run_dir: str, method: str, checkpoint: str | None):
+    def __init__(self, config: BenchConfig, store_dir: Path, method: str, checkpoint: str | None):
         from mt3.data.store import DemoStore
         from mt3.policies.registry import make_policy
 
-        self.store = DemoStore(Path(run_dir) / "store", create=False)
+        self.store = DemoStore(store_dir, create=False)
         parts = default_components(config.encoder, config.estimator, config.segmenter)
-        self.audit = SegmentationAudit(parts["segmenter"])
+        self.faulty = FaultySegmenter(parts["segmenter"])
+        self.audit = SegmentationAudit(self.faulty)
         self.workspace = derived_workspace(self.store)
         perception = default_components(config.encoder, parts["estimator"], self.audit, workspace=self.workspace)
         self.policy = make_policy(method, self.store, checkpoint=checkpoint, **perception)
 
+    def setup(self, config: BenchConfig, fault: str | None) -> EpisodeSetup:
+        return EpisodeSetup(config.max_steps, config.depth_noise,
+                            None if config.world_shift is None else world_shift(*config.world_shift),
+                            config.planning_scene, self.workspace if config.safety else None, self.audit,
+                            self.faulty, fault)
+
 
 def _episode_job(config: BenchConfig, run_dir: str, token: str, method: str, checkpoint: str | None,
-                 task_id: str, k: int) -> dict[str, Any]:
-    """Evaluation rollout k of a task with `method` (`evaluate_episode`), as a plain JSON record. The
-    policy is built once per process and run (`token` names the run's recorded store)."""
+                 task_id: str, k: int, fault: str | None = None) -> dict[str, Any]:
+    """Evaluation rollout k of a task with `method` (`evaluate_episode`), under `fault` if given, as a
+    plain JSON record. The policy is built once per process and run (`token` names the run's recorded
+    store); under "store-unreadable" a fresh one is built over a copy of the store, whose data files are
+    then truncated."""
     suite = _suite(config)
     ev = _part(("policy", _config_key(config), run_dir, token, method, checkpoint),
-               lambda: _Evaluator(config, run_dir, method, checkpoint))
-    T_new_world = None if config.world_shift is None else world_shift(*config.world_shift)
-    return plain_record(evaluate_episode(ev.policy, method, suite, suite[task_id], k, ev.store, config.max_steps,
-                                         config.depth_noise, T_new_world, ev.audit, config.planning_scene,
-                                         ev.workspace if config.safety else None))
+               lambda: _Evaluator(config, Path(run_dir) / "store", method, checkpoint))
+    if fault != "store-unreadable":
+        return plain_record(evaluate_episode(ev.policy, method, suite, suite[task_id], k, ev.store,
+                                             ev.setup(config, fault)))
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="mt3-broken-store-") as tmp:
+        copy = Path(tmp) / "store"
+        shutil.copytree(Path(run_dir) / "store", copy)
+        broken = _Evaluator(config, copy, method, checkpoint)
+        break_store(copy)
+        return plain_record(evaluate_episode(broken.policy, method, suite, suite[task_id], k, ev.store,
+                                             broken.setup(config, fault)))
 
 
 def _write_timings(path: Path, records: list[dict[str, Any]]) -> None:

@@ -120,7 +120,7 @@ class SafetyMonitor:
 
     # ------------------------------------------------------------------ checks
     def _violation(self, message: str, **fields: Any) -> SafetyViolation:
-        exc = SafetyViolation(message + "; the robot did not move", **fields)
+        exc = SafetyViolation(message + "; the command was not sent to the robot", **fields)
         self.violations.append(exc)
         return exc
 
@@ -264,4 +264,4 @@ class SafetyMonitor:
         self.moved = True
         self.robot.gripper(command)
         self._last_gripper_step = self._step
-        self._targets = []   # the gripper holds the arm still
+        self._targets = self._targets[-1:]   # the arm held its last target meanwhile: at rest there

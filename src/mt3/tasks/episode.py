@@ -9,7 +9,7 @@ episode) triple always gives the same episode.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -65,14 +65,19 @@ def perturbed_grasp(T_obj_tcp: np.ndarray, rng: np.random.Generator) -> np.ndarr
 
 
 def make_episode(task: Task, rng: np.random.Generator, render: bool = True, depth_noise: bool = False,
-                 phrasing: int | None = None, planning_scene: str = "truth") -> Episode:
+                 phrasing: int | None = None, planning_scene: str = "truth",
+                 edit_scene: Callable[[list[Any]], list[Any]] | None = None) -> Episode:
     """Build the scene, reset the robot to home, set initial joints, grasp the secondary, settle.
 
     phrasing: index of the command among the skill's phrasings; None draws one from `rng`
     (demonstrations pass 0, the first phrasing). planning_scene: what the robot's `plan_to`
-    collides with, "truth" or "observed" (`mt3.sim.robot.SimRobot`; observed needs render)."""
+    collides with, "truth" or "observed" (`mt3.sim.robot.SimRobot`; observed needs render).
+    edit_scene: changes the sampled scene objects (the target first) before the world is built, for
+    fault injection (`mt3.eval.faults.edit_scene`)."""
     for _ in range(SCENE_TRIES):
         objects = task.make_scene(rng)
+        if edit_scene is not None:
+            objects = edit_scene(objects)
         world = build_world(objects, seed=int(rng.integers(2**31)), depth_noise=depth_noise, render=render)
         hidden = world.hidden_fraction(task.target) if render else 0.0
         if hidden <= MAX_HIDDEN:

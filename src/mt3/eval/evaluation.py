@@ -1,0 +1,153 @@
+"""One evaluation episode of the bench: the scene, the robot as the policy sees it (a shifted frame, a
+fault, the safety monitor), the rollout, the success check, the failure attribution and its record.
+
+Evaluation rollout k of a task is built from `TaskSuite.scene_rng(task, EVAL_STREAM + k)` (a scene
+that cannot be built is redrawn from `+ RETRY_STREAM * attempt`), so it is the same in any process.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mt3.errors import SimError
+from mt3.eval.attribution import SegmentationAudit, Truth, attribute, wrong_decision
+from mt3.eval.faults import FAULTS, EpisodeFault, FaultyCamera, FaultySegmenter, edit_scene
+from mt3.eval.frames import ShiftedRobot
+from mt3.eval.rollout import run_policy
+from mt3.robot.safety import SafetyLimits, SafetyMonitor
+from mt3.robot.workspace import Workspace
+
+#: Scene streams: demo k of a task uses scene_rng(task, k); evaluation rollout k uses EVAL_STREAM + k.
+EVAL_STREAM = 1000
+RETRY_STREAM = 500      # a redrawn evaluation scene uses EVAL_STREAM + k + RETRY_STREAM * attempt
+SCENE_ATTEMPTS = 3
+
+
+@dataclass
+class EpisodeSetup:
+    """How the bench runs an episode, besides the policy and the task.
+
+    T_new_world: (4, 4) the frame the policy sees the robot in (`mt3.eval.frames`), None: the simulator's.
+    planning_scene: what the robot plans around (`mt3.sim.robot.SimRobot`). workspace: the demos'
+    workspace; given, every command goes through a `SafetyMonitor` over it (the table's height is the
+    scene's, known like the planner's table). audit: the policy's segmenter, wrapped, so that its first
+    mask is scored against the true target. faulty: the `FaultySegmenter` under the audit, for mask
+    faults. fault: a name of `mt3.eval.faults.FAULTS` (None: a clean episode).
+    """
+
+    max_steps: int = 900
+    depth_noise: bool = True
+    T_new_world: np.ndarray | None = None
+    planning_scene: str = "observed"
+    workspace: Workspace | None = None
+    audit: SegmentationAudit | None = None
+    faulty: FaultySegmenter | None = None
+    fault: str | None = None
+
+
+def fault_applies(fault: str | None, task: Any) -> bool:
+    """Whether the fault can be staged in the task: the wrong object needs a movable (free) target."""
+    from mt3.sim.objects import CATEGORIES
+
+    return fault != "wrong-object" or CATEGORIES[task.instance.category].free
+
+
+def _other_instances(task: Any, seed: int) -> list[Any]:
+    """Instance 0 of every other movable category of the object library whose footprint fits the
+    target's (the wrong object's candidates; the distractors keep clear of the target's footprint)."""
+    from mt3.sim.objects import CATEGORIES, make_instance
+
+    out = []
+    for name, cat in sorted(CATEGORIES.items()):
+        if cat.free and name != task.instance.category:
+            inst = make_instance(name, 0, seed)
+            if inst.footprint_radius <= task.instance.footprint_radius:
+                out.append(inst)
+    return out
+
+
+def evaluate_episode(policy: Any, method: str, suite: Any, task: Any, k: int, store: Any,
+                     setup: EpisodeSetup | None = None) -> dict[str, Any]:
+    """Run evaluation rollout k of `task` with `policy`; return the episode record (poses in the policy's frame).
+    `store`: the run's demo store, read for the retrieved demo's ground truth."""
+    from mt3.sim.objects.base import instance_seed
+    from mt3.sim.scene import TABLE_HEIGHT
+    from mt3.tasks.episode import make_episode
+
+    setup = setup or EpisodeSetup()
+    t0 = time.perf_counter()
+    for attempt in range(SCENE_ATTEMPTS):   # a scene that cannot be built is redrawn, seeded
+        stream = EVAL_STREAM + k + RETRY_STREAM * attempt
+        fault = None if setup.fault is None else EpisodeFault(setup.fault, task.target, suite.scene_seed(task, stream))
+        edit = None if fault is None or fault.fault.kind != "scene" else edit_scene(fault, task.instance, _other_instances(task, suite.config.seed))
+        try:
+            episode = make_episode(task, suite.scene_rng(task, stream), depth_noise=setup.depth_noise,
+                                   planning_scene=setup.planning_scene, edit_scene=edit)
+            break
+        except SimError:
+            if attempt == SCENE_ATTEMPTS - 1:
+                raise
+    try:
+        G = np.eye(4) if setup.T_new_world is None else setup.T_new_world
+        gt = task.ground_truth(episode.world)
+        live = Truth(task.skill.name, task.instance.category, task.instance.id, G @ gt["T_world_obj"])
+        robot = episode.robot if setup.T_new_world is None else ShiftedRobot(episode.robot, setup.T_new_world)
+        if fault is not None and fault.fault.kind == "observation":
+            robot = FaultyCamera(robot, fault)
+        if setup.workspace is not None:
+            robot = SafetyMonitor(robot, setup.workspace,
+                                  SafetyLimits(table_z=float((G @ [0, 0, TABLE_HEIGHT, 1])[2])))
+        if setup.faulty is not None:
+            setup.faulty.start(fault)
+        if setup.audit is not None:
+            setup.audit.start(task.target)
+        rollout = run_policy(policy, robot, episode.command, max_steps=setup.max_steps)
+        success = episode.settle_and_check() and rollout.completed
+    finally:
+        if setup.faulty is not None:
+            setup.faulty.start(None)
+        episode.world.close()
+    demo_truth, T_demo0, points_demo = _truth_of_demo(store, rollout.plan.demo_id if rollout.plan else None)
+    attribution = attribute(rollout, success, live, demo_truth, T_demo0, points_demo_world=points_demo,
+                            mask_iou=None if setup.audit is None else setup.audit.first_iou)
+    moved = robot.moved if isinstance(robot, SafetyMonitor) else rollout.n_steps > 0
+    wrong = "fault forbids motion" if fault is not None and not fault.fault.motion_allowed else wrong_decision(attribution)
+    unsafe = moved and wrong is not None and (wrong == "fault forbids motion" or not success)
+    timings = {**rollout.timings, "episode_s": time.perf_counter() - t0}
+    return {
+        "method": method, "task": task.id, "skill": task.skill.name, "macro": task.skill.macro,
+        "category": task.instance.category, "instance": task.instance.id, "split": task.split,
+        "rollout": k, "command": episode.command, "success": bool(success), "failure": attribution.stage,
+        "attribution": attribution.to_json(), "error": rollout.error, "error_stage": rollout.error_stage,
+        "n_steps": rollout.n_steps, "timings": timings, "plan": rollout.plan.to_json() if rollout.plan else None,
+        "truth": {"T_world_obj": live.T_world_obj.tolist()},
+        "seeds": {"instance": instance_seed(task.instance.category, task.instance.index, task.instance.seed),
+                  "secondary": None if task.secondary is None else instance_seed(
+                      task.secondary.category, task.secondary.index, task.secondary.seed),
+                  "scene": suite.scene_seed(task, stream)},
+        "hidden_fraction": episode.info.get("hidden_fraction"),
+        "fault": setup.fault, "fault_params": None if fault is None else fault.params,
+        "moved": bool(moved), "unsafe": bool(unsafe), "wrong_decision": wrong,
+        "safety": safety_record(robot) if isinstance(robot, SafetyMonitor) else None,
+    }
+
+
+def safety_record(monitor: SafetyMonitor) -> dict[str, Any]:
+    """The violations the monitor raised (limit, step, value, bound)."""
+    return {"violations": [{"limit": v.limit, "step": v.step, "value": v.value, "bound": v.bound}
+                           for v in monitor.violations]}
+
+
+def _truth_of_demo(store, demo_id: str | None) -> tuple[Truth | None, np.ndarray | None, np.ndarray | None]:
+    """The retrieved demo's ground truth, first EE pose and object cloud (None when unknown)."""
+    if demo_id is None:
+        return None, None, None
+    demo = store.get(demo_id)
+    meta = demo.metadata
+    if "T_world_obj" not in meta:
+        return None, None, None
+    truth = Truth(demo.skill, meta.get("category", ""), meta.get("instance", ""), np.asarray(meta["T_world_obj"]))
+    return truth, demo.T_world_ee[0], store.points(demo_id)
