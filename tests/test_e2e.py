@@ -64,3 +64,25 @@ def test_a_run_without_privileged_perception_segments_its_demos_and_scores_its_m
     store = DemoStore(run_dir / "store", create=False)
     (demo_id,) = store.list()
     assert store.get(demo_id).metadata["segmenter"] == "learned" and store.get(demo_id).mask.sum() > 50
+
+
+def test_faults_rerun_each_episode_and_the_robot_never_moves_out_of_reach_or_on_a_broken_store(tmp_path):
+    """`mt3 bench --faults`: every episode runs clean and again under each fault; a target out of
+    reach and an unreadable store are refused before any motion, and the report has the fault table."""
+    config = BenchConfig(name="faults", skills=("pick up mug",), n_instances=1, rollouts=1, out=str(tmp_path),
+                         seed=0, faults=("out-of-reach", "store-unreadable", "depth-bias"))
+    run_dir = run_bench(config)
+    results = json.loads((run_dir / "results.json").read_text())
+    by_fault = {e["fault"]: e for e in results["episodes"]}
+    assert set(by_fault) == {None, "out-of-reach", "store-unreadable", "depth-bias"}
+    assert by_fault[None]["success"] and by_fault[None]["safety"] == {"violations": []}
+    for name, stage, error in (("out-of-reach", ("planning", "safety"), ""),
+                               ("store-unreadable", ("retrieval",), "StoreError")):
+        e = by_fault[name]
+        assert not e["moved"] and not e["unsafe"] and e["error_stage"] in stage and error in e["error"], e
+    assert by_fault["depth-bias"]["fault_params"]["bias_m"] != 0
+    assert results["summary"]["mt3"]["overall"]["n"] == 1     # the success table counts clean episodes only
+    rows = {r["fault"]: r for r in results["faults"]}
+    assert rows["out-of-reach"]["refusals"] == 1 and rows["out-of-reach"]["unsafe"] == 0
+    report = (run_dir / "report.md").read_text()
+    assert "## Faults" in report and "| out-of-reach | mt3 | 1 |" in report and "## Safety" in report
