@@ -7,6 +7,11 @@ processes are merged by LanceDB's optimistic commits (retried here on conflict).
 
 Search keeps an in-memory mirror of (id, skill, unit embedding) that reloads only when the table
 version changes (one cheap manifest check per call), and ranks by cosine similarity in numpy.
+
+Integrity (`mt3.data.integrity`): after each commit the data files are sealed with their CRC32 in
+`<path>/checksums/`; each newly seen version's files are checked against their manifest sizes and
+seals, and a damaged file raises a StoreError naming it and `mt3 demos repair --store PATH`
+(`mt3.data.repair.repair_store`).
 """
 from __future__ import annotations
 
@@ -26,6 +31,7 @@ import pyarrow as pa
 
 from mt3.data import codec, schema
 from mt3.data.demo import Demo, points_or_raise, utc_now_iso
+from mt3.data.integrity import IntegrityChecker, damage_error, manifest_files, repair_hint, schema_problem
 from mt3.data.mirror import EmbeddingMirror
 from mt3.errors import DemoNotFound, MT3Error, StoreError, StoreVersionError
 
@@ -66,8 +72,10 @@ class DemoStore:
                 raise StoreError(f"{self.path} is not a DemoStore (no {MANIFEST}); pass create=True to make one")
             self._initialise()
         self.manifest = self._read_manifest()
+        self._integrity = IntegrityChecker(self.path, table_dir(self.path))
         self._table = self._open_table()
         self._mirror = EmbeddingMirror()
+        self._integrity.check(self.version, crc=False)  # sizes only; reads CRC-check each file once
 
     # ------------------------------------------------------------------ opening
     def _initialise(self) -> None:
@@ -100,7 +108,8 @@ class DemoStore:
         try:
             manifest = json.loads(where.read_text())
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise StoreError(f"{where} is unreadable or corrupted ({exc}); restore it from a backup") from exc
+            raise StoreError(f"{where} is unreadable or corrupted ({exc}); run `mt3 demos repair --store {self.path}` "
+                             "to rewrite it from the table (or restore it from a backup)") from exc
         if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
             raise StoreError(f"{where} is not a DemoStore manifest (format {manifest.get('format') if isinstance(manifest, dict) else None!r}, "
                              f"expected {FORMAT!r})")
@@ -118,15 +127,23 @@ class DemoStore:
             table = self._connect().open_table(TABLE)
             fields = table.schema
         except Exception as exc:
+            problems = self._integrity.full_check()
+            if not problems and (versions := manifest_files(self._integrity.table_dir)):
+                problems = [f"LanceDB cannot load the newest manifest {versions[max(versions)]} "
+                            f"({type(exc).__name__}: {exc})"]
+            if problems:
+                raise damage_error(self.path, problems) from exc
             raise StoreError(f"{self.path}: cannot open the LanceDB table {TABLE!r} ({type(exc).__name__}: {exc}); "
                              "the store is corrupted or incomplete") from exc
-        missing = [name for name in schema.SCHEMA.names if name not in fields.names]
-        if missing:
-            raise StoreError(f"{self.path}: table {TABLE!r} lacks columns {missing}; the store is corrupted")
+        versions = manifest_files(self._integrity.table_dir)
+        newest = versions[max(versions)] if versions else self._integrity.table_dir
+        if (problem := schema_problem(fields)) is not None:
+            raise damage_error(self.path, [f"the newest manifest {newest} does not hold the demo table's schema: {problem}"])
         table_version = (fields.metadata or {}).get(schema.VERSION_KEY, b"?").decode()
         if table_version != str(self.manifest["schema_version"]):
             raise StoreVersionError(f"{self.path}: table schema version {table_version!r} does not match the manifest's "
-                                    f"{self.manifest['schema_version']}")
+                                    f"{self.manifest['schema_version']}; if no other mt3 version wrote to this store, "
+                                    f"its newest manifest {newest} is damaged: {repair_hint(self.path)}")
         return table
 
     def _connect(self) -> Any:
@@ -204,6 +221,7 @@ class DemoStore:
         update = pa.table({"id": ids, "encoder": [encoder.name] * len(ids),
                            "embedding": pa.array(embs, type=pa.list_(pa.float32()))})
         self._write(lambda: self._table.merge_insert("id").when_matched_update_all().execute(update))
+        self._seal()
         return len(ids)
 
     def compact(self, older_than: timedelta = timedelta(0)) -> dict[str, int]:
@@ -222,6 +240,8 @@ class DemoStore:
             warnings.simplefilter("ignore", UserWarning)
             self._write(lambda: self._table.optimize(cleanup_older_than=older_than, compaction_options=options))
         self._commits_since_compact = 0
+        self._seal()
+        self._integrity.prune_seals()
 
     def _after_commit(self) -> None:
         """Every `auto_compact_every` commits, compact and drop versions older than AUTO_CLEANUP_AGE.
@@ -229,6 +249,7 @@ class DemoStore:
         Each LanceDB commit writes a manifest listing every fragment, so without this a store grown by
         single adds uses O(n^2) bytes (measured: 1,500 adds of tiny demos -> 151 MB, 0.4 MB compacted).
         """
+        self._seal()
         self._commits_since_compact += 1
         if self.auto_compact_every is None or self._commits_since_compact < self.auto_compact_every:
             return
@@ -236,6 +257,13 @@ class DemoStore:
             self._optimize(AUTO_CLEANUP_AGE)
         except StoreError as exc:  # the data is committed; only housekeeping failed
             warnings.warn(f"DemoStore auto-compaction failed, will retry after more commits: {exc}", stacklevel=3)
+
+    def _seal(self) -> None:
+        """Seal the new data files of the current version (a failure only warns: the data is committed)."""
+        try:
+            self._integrity.seal(self.version)
+        except (StoreError, OSError) as exc:
+            warnings.warn(f"DemoStore could not seal new data files with their checksums: {exc}", stacklevel=3)
 
     def _write(self, op: Callable[[], _T], done: Callable[[], bool] | None = None, tries: int = 8) -> _T:
         """Run a LanceDB write, retrying commit conflicts with backoff (skipping the retry if `done()`)."""
@@ -247,6 +275,7 @@ class DemoStore:
                     raise
                 retry = "conflict" in str(exc).lower() or "retry" in str(exc).lower()
                 if not retry or attempt == tries - 1:
+                    self._raise_damage(exc)
                     raise StoreError(f"{self.path}: write failed ({type(exc).__name__}: {exc})") from exc
                 time.sleep(0.005 * 2 ** attempt)
                 if done is not None and done():
@@ -331,8 +360,13 @@ class DemoStore:
         """The LanceDB table version (one more per commit, including other processes')."""
         return self._read(lambda: self._table.version)
 
+    def _verify(self) -> None:
+        """Check the files of the current version once per version (StoreError naming damaged files)."""
+        self._integrity.check(self.version)
+
     def _fresh_mirror(self) -> EmbeddingMirror:
         version = self.version
+        self._integrity.check(version)
         if self._mirror.version != version:
             self._mirror.load(version, self._read(
                 lambda: self._table.search().select(schema.INDEX_COLUMNS).limit(None).to_arrow()))
@@ -340,12 +374,14 @@ class DemoStore:
 
     def _row(self, demo_id: str, columns: list[str]) -> dict[str, Any]:
         where = _id_filter(demo_id)
+        self._verify()
         rows = self._read(lambda: self._table.search().where(where).select(columns).limit(1).to_arrow().to_pylist())
         if not rows:
             raise DemoNotFound(f"no demo {demo_id!r} in {self.path}; see DemoStore.list()")
         return rows[0]
 
     def _scan(self, columns: list[str], batch_size: int) -> Iterator[list[dict[str, Any]]]:
+        self._verify()
         reader = self._read(lambda: iter(self._table.search().select(columns).limit(None).to_batches(batch_size)))
         while True:
             batch = self._read(lambda: next(reader, None))
@@ -362,7 +398,26 @@ class DemoStore:
         except MT3Error:
             raise
         except Exception as exc:
-            raise StoreError(f"{self.path}: read failed ({type(exc).__name__}: {exc}); the store may be corrupted") from exc
+            self._raise_damage(exc)
+            raise self._read_error(exc) from exc
+
+    def _raise_damage(self, exc: Exception) -> None:
+        """After a failed LanceDB call: raise a StoreError naming the damaged files, if a full check finds any."""
+        problems = self._integrity.full_check()
+        if problems:
+            raise damage_error(self.path, problems) from exc
+
+    def _read_error(self, exc: Exception) -> StoreError:
+        """A failed read whose data files all pass their checks: the newest manifest is the suspect."""
+        versions = manifest_files(self._integrity.table_dir)
+        suspect = (f"its data files pass their size and checksum checks, so if this persists the newest manifest "
+                   f"{versions[max(versions)]} is damaged" if versions else "if this persists, the store is damaged")
+        return StoreError(f"{self.path}: read failed ({type(exc).__name__}: {exc}); {suspect}: {repair_hint(self.path)}")
+
+
+def table_dir(path: str | os.PathLike) -> Path:
+    """The LanceDB table directory of the DemoStore at `path`."""
+    return Path(path) / _DB_DIR / f"{TABLE}.lance"
 
 
 def _id_filter(demo_id: str) -> str:
