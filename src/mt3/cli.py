@@ -221,6 +221,18 @@ def demos_list(store: Path = typer.Option(..., help="DemoStore directory."), ski
         _fail(exc)
 
 
+@demos_app.command("repair")
+def demos_repair(store: Path = typer.Option(..., help="DemoStore directory (no other process may write to it meanwhile).")) -> None:
+    """Restore the newest intact version of a damaged store; damaged files move to its quarantine/ folder."""
+    from mt3.data.repair import repair_store
+
+    try:
+        report = repair_store(store)
+    except MT3Error as exc:
+        _fail(exc)
+    console.print(report.summary(), markup=False, highlight=False, soft_wrap=True)
+
+
 @app.command()
 def explain(
     run: Path = typer.Option(..., help="Run directory written by `mt3 bench`."),
