@@ -205,3 +205,18 @@ def test_a_lagging_arm_is_not_mistaken_for_a_fast_command_after_a_gripper_change
     m.gripper("close")
     m.servo(shifted(T0, dx=0.08))
     assert robot.commands == ["servo"] * 7 + ["close", "servo"] and not m.violations
+
+
+def test_a_planned_motion_is_refused_for_gripper_chatter_but_not_for_a_grasp(robot):
+    m = monitor(robot)
+    T = line(robot.ee_pose(), 0.005, 40)
+    grasp = np.zeros(40)
+    grasp[10:] = 1.0
+    m.check_trajectory(T, grasp, rate_hz=HZ)              # one close, then hold
+    chatter = grasp.copy()
+    chatter[14:] = 0.0                                    # open again 4 periods (0.13 s) later
+    with pytest.raises(SafetyViolation) as info:
+        m.check_trajectory(T, chatter, rate_hz=HZ)
+    assert info.value.limit == "min_gripper_interval_s" and info.value.step == 14
+    m.check_trajectory(T, chatter, rate_hz=10.0)          # the same samples at 10 Hz are 0.4 s apart
+    assert robot.commands == []

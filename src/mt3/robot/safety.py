@@ -156,11 +156,11 @@ class SafetyMonitor:
             raise self._violation(f"{at}the EE target {_where(T)} is out of reach within the joint limits ({exc})",
                                   limit="check_reach", step=step, pose=T.tolist()) from exc
 
-    def _check_motion(self, targets: list[np.ndarray], T: np.ndarray, step: int | None) -> None:
-        """Speed and acceleration of the target T after `targets` (the previous ones, oldest first)."""
+    def _check_motion(self, targets: list[np.ndarray], T: np.ndarray, step: int | None, hz: float) -> None:
+        """Speed and acceleration of the target T after `targets` (the previous ones, oldest first), `hz` apart."""
         if not targets:
             return
-        lim, dt, at = self.limits, 1.0 / self.control_hz, "" if step is None else f"step {step}: "
+        lim, dt, at = self.limits, 1.0 / hz, "" if step is None else f"step {step}: "
         v = (T[:3, 3] - targets[-1][:3, 3]) / dt
         checks = [("max_speed", float(np.linalg.norm(v)), lim.max_speed, "m/s", "speed"),
                   ("max_angular_speed", float(se3.rotation_distance(targets[-1], T)) / dt, lim.max_angular_speed,
@@ -182,38 +182,33 @@ class SafetyMonitor:
         T_all = np.asarray(T_world_ee, np.float64)
         if T_all.ndim != 3 or T_all.shape[1:] != (4, 4) or len(T_all) == 0:
             raise self._violation(f"the planned motion must have shape (N, 4, 4), got {T_all.shape}", limit="pose")
-        hz, self.control_hz = self.control_hz, float(rate_hz or self.control_hz)
-        try:
-            q = self.robot.joint_positions() if self.reachability is not None else None
-            previous: list[np.ndarray] = []
-            for i, T in enumerate(T_all):
-                T = self.check_pose(T, step=i)
-                self._check_motion(previous, T, step=i)
-                if q is not None:
-                    q = self._check_reach(T, q, step=i, chained=i > 0)
-                previous = (previous + [T])[-2:]
-            if gripper is not None:
-                self._check_gripper_changes(T_all, np.asarray(gripper, np.float64))
-        finally:
-            self.control_hz = hz
+        hz = float(rate_hz or self.control_hz)
+        q = self.robot.joint_positions() if self.reachability is not None else None
+        previous: list[np.ndarray] = []
+        for i, T in enumerate(T_all):
+            T = self.check_pose(T, step=i)
+            self._check_motion(previous, T, i, hz)
+            if q is not None:
+                q = self._check_reach(T, q, step=i, chained=i > 0)
+            previous = (previous + [T])[-2:]
+        if gripper is not None:
+            closed = np.asarray(gripper, np.float64) >= 0.5
+            changes = np.flatnonzero(closed[1:] != closed[:-1]) + 1
+            for j, i in enumerate(changes):
+                self._check_gripper_at(T_all[i], int(i), None if j == 0 else int(i - changes[j - 1]), hz)
 
-    def _check_gripper_changes(self, T_all: np.ndarray, gripper: np.ndarray) -> None:
-        closed = gripper >= 0.5
-        changes = np.flatnonzero(closed[1:] != closed[:-1]) + 1
-        gap = self.limits.min_gripper_interval_s * self.control_hz
-        for j, i in enumerate(changes):
-            self._check_gripper_at(T_all[i], int(i), None if j == 0 else int(i - changes[j - 1]), gap)
-
-    def _check_gripper_at(self, T: np.ndarray, step: int, since: int | None, gap: float) -> None:
+    def _check_gripper_at(self, T: np.ndarray, step: int, since: int | None, hz: float) -> None:
+        """A gripper change at pose T, `since` periods of `hz` after the last change (None: the first)."""
         lim = self.limits
+        gap = lim.min_gripper_interval_s * hz
         if not self.workspace.contains(T[:3, 3], lim.workspace_margin)[0]:
             raise self._violation(f"step {step}: a gripper change at {_where(T)}, outside the workspace, where no "
                                   "object can be", limit="workspace_margin", step=step, pose=T.tolist())
         if since is not None and since < gap:
-            raise self._violation(f"step {step}: a gripper change {since / self.control_hz:.2f} s after the last "
+            raise self._violation(f"step {step}: a gripper change {since / hz:.2f} s after the last "
                                   f"(min_gripper_interval_s {lim.min_gripper_interval_s} s)",
                                   limit="min_gripper_interval_s", step=step, pose=T.tolist(),
-                                  value=since / self.control_hz, bound=lim.min_gripper_interval_s)
+                                  value=since / hz, bound=lim.min_gripper_interval_s)
 
     def check_plan(self, plan: Any) -> None:
         """Vet the motion an open-loop policy committed to at reset (`Plan.motion`); nothing for others."""
@@ -235,7 +230,7 @@ class SafetyMonitor:
         """Check the target (pose, speed and acceleration against the previous targets, reach), then servo."""
         T = self.check_pose(T_world_ee, step=self._step)
         previous = self._targets or [self.robot.ee_pose()]
-        self._check_motion(previous, T, step=self._step)
+        self._check_motion(previous, T, self._step, self.control_hz)
         if self.reachability is not None:
             self._check_reach(T, self.robot.joint_positions(), self._step, chained=True)
         self.moved = True
@@ -259,8 +254,7 @@ class SafetyMonitor:
         if command not in ("open", "close"):
             raise self._violation(f"unknown gripper command {command!r}; use 'open' or 'close'", limit="gripper")
         since = None if self._last_gripper_step is None else self._step - self._last_gripper_step
-        self._check_gripper_at(self.robot.ee_pose(), self._step, since,
-                               self.limits.min_gripper_interval_s * self.control_hz)
+        self._check_gripper_at(self.robot.ee_pose(), self._step, since, self.control_hz)
         self.moved = True
         self.robot.gripper(command)
         self._last_gripper_step = self._step
