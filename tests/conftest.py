@@ -18,3 +18,13 @@ def torch_one_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(n)
+
+
+from hypothesis import HealthCheck, settings  # noqa: E402
+
+#: Fuzzing (tests/test_fuzz.py): a bounded, deterministic budget by default; the long one is marked slow.
+_FUZZ_CHECKS = [HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much]
+settings.register_profile("mt3-fuzz", max_examples=50, deadline=None, derandomize=True, database=None,
+                          suppress_health_check=_FUZZ_CHECKS, print_blob=True)
+settings.register_profile("mt3-fuzz-long", max_examples=500, deadline=None, suppress_health_check=_FUZZ_CHECKS,
+                          print_blob=True)

@@ -10,6 +10,7 @@ from mt3.eval.attribution import SegmentationAudit, Truth, attribute
 from mt3.eval.rollout import Rollout
 from mt3.perception.learned_segmentation import LearnedSegmenter
 from mt3.perception.models.segmenter_net import SegmenterConfig, SegmenterNet, image_tensor, noun_text
+from mt3.perception.segmentation import frame_arrays
 from mt3.perception.segmenter_training import SegmenterTrainConfig, evaluate_segmenter, train_segmenter
 from mt3.retrieval.text_embedding import TextEmbedder
 from mt3.robot.protocol import Observation
@@ -136,9 +137,13 @@ def test_the_segmenter_refuses_absent_objects_and_bad_frames(trained):
     with pytest.raises(InvalidObservation, match="uint8"):
         seg.segment(replace(obs, rgb=obs.rgb.astype(np.float32)), "ball")
     bad = obs.depth.copy()
-    bad[3, 3] = np.nan
-    with pytest.raises(InvalidObservation, match="NaN"):
-        seg.segment(replace(obs, depth=bad), "ball")
+    bad[3, 3] = np.nan  # a sensor hole: invalid depth (0), counted, not an error
+    holed = replace(obs, depth=bad)
+    assert holed.n_invalid_depth == 1 and holed.depth[3, 3] == 0.0
+    assert frame_arrays(holed)[1][3, 3] == 0.0  # what the segmenter reads
+    with pytest.raises(InvalidObservation, match="millimetres"):
+        holed.depth = (obs.depth * 1000).astype(np.uint16)  # edited after construction: the segmenter checks
+        seg.segment(holed, "ball")
     with pytest.raises(ConfigError, match="non-empty"):
         seg.segment(obs, "  ")
     with pytest.raises(ConfigError):

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from mt3.errors import ConfigError, InvalidPointCloud, SegmentationFailed
+from mt3.errors import ConfigError, InvalidObservation, InvalidPointCloud, SegmentationFailed
 from mt3.geometry import pointcloud as pc
 from mt3.geometry import se3
 from mt3.perception.rgbd import object_points_world
@@ -48,8 +48,12 @@ def test_invisible_or_malformed_mask_raises():
     tiny[0, 0] = True
     with pytest.raises(SegmentationFailed, match="pixels"):
         GroundTruthSegmenter(min_pixels=5).segment(observation({"box": tiny}), "box")
+    with pytest.raises(InvalidObservation, match=r"masks\['box'\] has shape \(10, 10\)"):
+        observation({"box": np.ones((10, 10), bool)})  # refused when the observation is built
+    edited = observation()
+    edited.masks["box"] = np.ones((10, 10), bool)  # an edit after construction is still caught
     with pytest.raises(SegmentationFailed, match="shape"):
-        GroundTruthSegmenter().segment(observation({"box": np.ones((10, 10), bool)}), "box")
+        GroundTruthSegmenter().segment(edited, "box")
     with pytest.raises(SegmentationFailed, match="none"):
         GroundTruthSegmenter().segment(observation({}), "box")
     with pytest.raises(ConfigError):

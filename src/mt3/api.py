@@ -106,22 +106,31 @@ class MT3:
 
     def add_demos(self, demos: list[Any]) -> list[str]:
         """Validate, embed and store several demos in one store commit; returns their ids."""
-        from mt3.data.demo import points_or_raise
+        from mt3.data.demo import Demo, points_or_raise
+        from mt3.errors import InvalidDemo
 
         for demo in demos:
+            if not isinstance(demo, Demo):
+                raise InvalidDemo("demo", f"add_demo takes a mt3.data.Demo, got {type(demo).__name__}; build one "
+                                          "with Demo(description=..., skill=..., ...) or load_demo_npz(path)")
             demo.validate()
         if self._fixed_workspace or self._encoder_choice not in (None, *NEEDS_WORKSPACE):
             return self.store.add_many(demos, encoder=self.encoder)
         clouds = [points_or_raise(d, self.store.voxel_size) for d in demos]
         if self.workspace is None or not all(self.workspace.contains(c).all() for c in clouds):
+            workspace = Workspace.from_points([*self.store.clouds(), *clouds])  # what derived_workspace will say
+            encoder = self._encoder_over(workspace)  # a ConfigError here stores nothing
             ids = self.store.add_many(demos)        # stored first, embedded once the workspace is known
-            self._set_workspace(derived_workspace(self.store))
+            self._set_workspace(workspace, encoder)
             return ids
         return self.store.add_many(demos, encoder=self.encoder)
 
-    def _set_workspace(self, workspace: Workspace) -> None:
+    def _encoder_over(self, workspace: Workspace) -> Any:
+        return default_components(self._encoder_choice, self.estimator, self.segmenter, workspace)["encoder"]
+
+    def _set_workspace(self, workspace: Workspace, encoder: Any = None) -> None:
         self.workspace = workspace
-        self.encoder = default_components(self._encoder_choice, self.estimator, self.segmenter, workspace)["encoder"]
+        self.encoder = encoder if encoder is not None else self._encoder_over(workspace)
         embed_store(self.store, self.encoder)
         self._policy = None
 
@@ -138,8 +147,16 @@ class MT3:
     def plan(self, observation: Observation, command: str) -> Plan:
         """The decision for `command` in this observation (retrieved demo, T_delta, alignment pose); nothing moves.
 
-        Raises UnknownSkillError, SegmentationFailed, RetrievalFailed or RegistrationFailed.
+        Raises InvalidObservation (re-validated here, arrays may have been edited), ConfigError for a
+        command that is not a string, UnknownSkillError, SegmentationFailed, RetrievalFailed or
+        RegistrationFailed.
         """
+        if not isinstance(observation, Observation):
+            from mt3.errors import InvalidObservation
+
+            raise InvalidObservation(f"plan needs a mt3.robot.Observation, got {type(observation).__name__}; "
+                                     "build one with Observation(rgb=..., depth=..., K=..., T_world_cam=..., T_world_ee=...)")
+        observation.validate()
         if self._policy is None:
             self._policy = self.policy()
         return self._policy.reset(observation, command)

@@ -68,6 +68,21 @@ def _floats(text: Optional[str], n: int, option: str) -> Optional[tuple[float, .
     return values
 
 
+def _checkpoints(values: list[str]) -> Optional[dict[str, str]]:
+    """--checkpoint METHOD=DIR values -> {method: dir} (None if none); a ConfigError, before any work
+    starts, when one is malformed or DIR is not a directory."""
+    out = {}
+    for value in values:
+        method, _, where = value.partition("=")
+        if not method.strip() or not where.strip() or not Path(where).is_dir():
+            from mt3.errors import ConfigError
+
+            raise ConfigError(f"--checkpoint takes METHOD=DIR, DIR an existing directory written by "
+                              f"`mt3 train --method METHOD --out DIR`, got {value!r}")
+        out[method.strip()] = where
+    return out or None
+
+
 def _fault_names() -> list[str]:
     from mt3.eval.faults import FAULTS
 
@@ -110,7 +125,7 @@ def bench(
                         n_instances=instances, rollouts=rollouts, demos_per_task=demos_per_task,
                         yaw_range_deg=yaw, seed=seed, out=out, depth_noise=depth_noise, max_steps=max_steps,
                         perturb_grasp=perturb_grasp,
-                        checkpoints=dict(c.split("=", 1) for c in checkpoint) or None, encoder=encoder,
+                        checkpoints=_checkpoints(checkpoint), encoder=encoder,
                         estimator=estimator, world_shift=_floats(world_shift, 4, "--world-shift"),
                         segmenter=segmenter, planning_scene=planning_scene, workers=workers,
                         ray_address=ray_address, resume=resume, faults=_csv(faults), safety=safety)

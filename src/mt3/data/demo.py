@@ -16,9 +16,7 @@ from typing import Any
 import numpy as np
 
 from mt3.errors import InvalidDemo, InvalidPointCloud
-from mt3.geometry import pointcloud, so3
-
-_POSE_ATOL = 1e-5
+from mt3.geometry import arrays, pointcloud
 
 
 def utc_now_iso() -> str:
@@ -106,67 +104,44 @@ class Demo:
     def validate(self) -> None:
         """Check every field; normalise dtypes in place. Raises InvalidDemo(field, problem)."""
         for name in ("description", "skill", "object_name"):
-            value = getattr(self, name)
-            if not isinstance(value, str) or not value.strip():
-                raise InvalidDemo(name, f"must be a non-empty string, got {value!r}")
+            _check_text(getattr(self, name), name)
         if self.skill != self.skill.strip().lower() or "  " in self.skill:
             raise InvalidDemo("skill", f"micro skill names are lowercase '<verb phrase> <object>' with single spaces, "
                                        f"got {self.skill!r}; use {' '.join(self.skill.lower().split())!r}")
         self._validate_images()
-        self.K = _finite_array(self.K, "K", (3, 3), np.float64)
-        if self.K[0, 0] <= 0 or self.K[1, 1] <= 0 or np.abs(self.K[2] - np.array([0.0, 0.0, 1.0])).max() > 1e-9:
-            raise InvalidDemo("K", f"intrinsics need fx, fy > 0 and last row [0, 0, 1], got {self.K.tolist()}")
-        self.T_world_cam = _pose_array(self.T_world_cam, "T_world_cam", single=True)
-        self.T_world_ee = _pose_array(self.T_world_ee, "T_world_ee", single=False)
+        self.K = arrays.intrinsics(self.K, InvalidDemo)
+        self.T_world_cam = arrays.rigid_poses(self.T_world_cam, "T_world_cam", InvalidDemo, single=True)
+        self.T_world_ee = arrays.rigid_poses(self.T_world_ee, "T_world_ee", InvalidDemo, single=False)
         n = self.T_world_ee.shape[0]
         if n < 2:
             raise InvalidDemo("T_world_ee", f"needs at least 2 poses (N >= 2) to define an interaction, got N={n}")
-        self.gripper = _finite_array(self.gripper, "gripper", (n,), np.float64)
-        if self.gripper.min() < 0.0 or self.gripper.max() > 1.0:
-            raise InvalidDemo("gripper", f"values must lie in [0, 1] (0 open, 1 closed), got range "
-                                         f"[{self.gripper.min():.3g}, {self.gripper.max():.3g}]")
+        self.gripper = arrays.unit_interval(self.gripper, "gripper", InvalidDemo, (n,))
         self._validate_timing(n)
         if self.sim_state is not None:
-            self.sim_state = _finite_array(self.sim_state, "sim_state", None, np.float64)
+            self.sim_state = arrays.real_array(self.sim_state, "sim_state", InvalidDemo)
             if self.sim_state.ndim != 1:
                 raise InvalidDemo("sim_state", f"must be a flat (S,) array, got shape {self.sim_state.shape}")
         if not isinstance(self.metadata, dict):
             raise InvalidDemo("metadata", f"must be a dict, got {type(self.metadata).__name__}")
         try:
-            json.dumps(self.metadata, allow_nan=False)
-        except (TypeError, ValueError) as exc:
-            raise InvalidDemo("metadata", f"must be JSON-serialisable (str/number/bool/list/dict, no NaN): {exc}") from exc
+            json.dumps(self.metadata, allow_nan=False, sort_keys=True)  # as the store writes it
+        except (TypeError, ValueError, RecursionError) as exc:
+            raise InvalidDemo("metadata", f"must be JSON-serialisable with str keys (str/number/bool/list/dict, "
+                                          f"no NaN): {type(exc).__name__}: {exc}") from exc
 
     def _validate_images(self) -> None:
-        rgb = np.asarray(self.rgb)
-        if rgb.ndim != 3 or rgb.shape[2] != 3:
-            raise InvalidDemo("rgb", f"must have shape (H, W, 3), got {rgb.shape}")
-        if rgb.dtype != np.uint8:
-            raise InvalidDemo("rgb", f"must be uint8 0..255, got dtype {rgb.dtype}; convert with (rgb * 255).astype(np.uint8)")
-        self.rgb = rgb
-        hw = rgb.shape[:2]
-        depth = np.asarray(self.depth)
-        if depth.shape != hw:
-            raise InvalidDemo("depth", f"shape {depth.shape} does not match the RGB image {hw}")
-        if not np.issubdtype(depth.dtype, np.floating):
-            raise InvalidDemo("depth", f"must be float metres, got dtype {depth.dtype}; divide millimetres by 1000")
-        depth = depth.astype(np.float32, copy=False)
-        if not np.all(np.isfinite(depth)):
-            raise InvalidDemo("depth", f"has {int((~np.isfinite(depth)).sum())} NaN/inf pixels; set invalid pixels to 0")
-        if depth.min() < 0:
-            raise InvalidDemo("depth", f"has negative values (min {depth.min():.3g} m); depth is metres >= 0, 0 = invalid")
+        self.rgb = arrays.rgb_image(self.rgb, InvalidDemo)
+        hw = self.rgb.shape[:2]
+        depth, n_invalid = arrays.depth_image(self.depth, hw, InvalidDemo)
+        if n_invalid:
+            raise InvalidDemo("depth", f"has {n_invalid} NaN/inf pixels; set invalid pixels to 0")
         self.depth = depth
-        mask = np.asarray(self.mask)
-        if mask.shape != hw:
-            raise InvalidDemo("mask", f"shape {mask.shape} does not match the RGB-D image {hw}")
-        if mask.dtype != bool:
-            raise InvalidDemo("mask", f"must be a bool array, got dtype {mask.dtype}; use mask.astype(bool)")
+        self.mask = mask = arrays.bool_mask(self.mask, hw, InvalidDemo)
         if not mask.any():
             raise InvalidDemo("mask", "is empty: the target object covers no pixel; check the segmentation")
         if not (depth[mask] > 0).any():
             raise InvalidDemo("depth", "has no valid depth (> 0) inside the mask, so the target object has no points; "
                                        "check that depth and mask come from the same frame")
-        self.mask = mask
 
     def _validate_timing(self, n: int) -> None:
         rate = self.rate_hz
@@ -176,40 +151,22 @@ class Demo:
         self.rate_hz = float(rate)
         if self.timestamps is None:
             self.timestamps = np.arange(n, dtype=np.float64) / self.rate_hz
-        self.timestamps = _finite_array(self.timestamps, "timestamps", (n,), np.float64)
+        self.timestamps = arrays.real_array(self.timestamps, "timestamps", InvalidDemo, (n,))
         if np.any(np.diff(self.timestamps) <= 0):
             i = int(np.argmax(np.diff(self.timestamps) <= 0))
             raise InvalidDemo("timestamps", f"must be strictly increasing; t[{i}]={self.timestamps[i]:.6g} "
                                             f">= t[{i + 1}]={self.timestamps[i + 1]:.6g}")
 
 
-def _finite_array(value: Any, name: str, shape: tuple[int, ...] | None, dtype: type) -> np.ndarray:
+def _check_text(value: Any, name: str) -> None:
+    """A non-empty str that can be stored (encodable as UTF-8: no lone surrogates)."""
+    if not isinstance(value, str) or not value.strip():
+        raise InvalidDemo(name, f"must be a non-empty string, got {value!r:.200}")
     try:
-        arr = np.asarray(value, dtype=dtype)
-    except (TypeError, ValueError) as exc:
-        raise InvalidDemo(name, f"is not a numeric array: {exc}") from exc
-    if shape is not None and arr.shape != shape:
-        raise InvalidDemo(name, f"must have shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise InvalidDemo(name, f"has {int((~np.isfinite(arr)).sum())} NaN/inf values")
-    return arr
-
-
-def _pose_array(value: Any, name: str, single: bool) -> np.ndarray:
-    arr = _finite_array(value, name, None, np.float64)
-    want = "(4, 4)" if single else "(N, 4, 4)"
-    if arr.ndim != (2 if single else 3) or arr.shape[-2:] != (4, 4):
-        raise InvalidDemo(name, f"must have shape {want}, got {arr.shape}")
-    batch = arr.reshape(-1, 4, 4)
-    row_err = np.abs(batch[:, 3] - np.array([0.0, 0.0, 0.0, 1.0])).max(axis=1)
-    if row_err.max() > 1e-9:
-        i = int(np.argmax(row_err > 1e-9))
-        raise InvalidDemo(name, f"pose {i} last row must be [0, 0, 0, 1], got {batch[i, 3].tolist()}")
-    if not so3.is_rotation(batch[:, :3, :3], atol=_POSE_ATOL):
-        i = next(k for k in range(batch.shape[0]) if not so3.is_rotation(batch[k, :3, :3], atol=_POSE_ATOL))
-        raise InvalidDemo(name, f"pose {i} rotation is not orthonormal with det +1 (atol {_POSE_ATOL}); "
-                                "re-orthonormalise it, e.g. via so3.from_quat_wxyz(so3.to_quat_wxyz(R))")
-    return arr
+        value.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        raise InvalidDemo(name, f"is not valid Unicode text ({exc.reason} at index {exc.start}); "
+                                "decode the bytes it came from correctly") from exc
 
 
 def points_or_raise(demo: Demo, voxel_size: float | None) -> np.ndarray:

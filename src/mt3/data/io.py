@@ -23,6 +23,7 @@ if TYPE_CHECKING:
 NPZ_FORMAT = "mt3-demo-npz"
 NPZ_VERSION = 1
 _ARRAYS = ("rgb", "depth", "mask", "K", "T_world_cam", "T_world_ee", "gripper", "timestamps")
+_HEADER = ("description", "skill", "object_name", "rate_hz", "metadata")
 
 
 def save_demo_npz(demo: Demo, path: str | os.PathLike) -> Path:
@@ -50,12 +51,16 @@ def load_demo_npz(path: str | os.PathLike) -> Demo:
         with np.load(path, allow_pickle=False) as data:
             header = json.loads(str(data["header"]))
             if not isinstance(header, dict) or header.get("format") != NPZ_FORMAT:
-                raise StoreError(f"{path} is not an mt3 demo file (format {header.get('format')!r})")
+                found = header.get("format") if isinstance(header, dict) else type(header).__name__
+                raise StoreError(f"{path} is not an mt3 demo file (format {found!r})")
             if header.get("version") != NPZ_VERSION:
                 raise StoreError(f"{path} has demo file version {header.get('version')!r}; this mt3 reads {NPZ_VERSION}")
+            missing = [key for key in _HEADER if key not in header]
+            if missing:
+                raise StoreError(f"{path} header lacks {missing}; re-export it with save_demo_npz")
             arrays = {name: data[name] for name in _ARRAYS}
             sim_state = data["sim_state"] if "sim_state" in data.files else None
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile) as exc:
+    except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile) as exc:
         raise StoreError(f"{path} cannot be read as an mt3 demo file ({type(exc).__name__}: {exc})") from exc
     return Demo(description=header["description"], skill=header["skill"], object_name=header["object_name"],
                 rate_hz=header["rate_hz"], sim_state=sim_state, metadata=header["metadata"], **arrays)

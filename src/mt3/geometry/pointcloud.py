@@ -9,19 +9,30 @@ import numpy as np
 import open3d as o3d
 
 from mt3.errors import InvalidPointCloud
-from mt3.geometry import se3
+from mt3.geometry import arrays, se3
+
+_MAX_VOXELS_PER_AXIS = 2**31 - 1
+
+
+def _invalid(name: str, problem: str) -> InvalidPointCloud:
+    return InvalidPointCloud(f"{name} {problem}")
+
+
+def _scalar(value, name: str) -> float:
+    """A finite real number (InvalidPointCloud otherwise)."""
+    return float(arrays.real_array(value, name, _invalid, ()))
 
 
 def validate_points(points: np.ndarray, name: str = "points") -> np.ndarray:
-    """Return points as a contiguous (N, 3) float32 array; raise InvalidPointCloud if empty/NaN/bad shape."""
-    try:
-        arr = np.asarray(points, dtype=np.float32)
-    except (TypeError, ValueError) as exc:
-        raise InvalidPointCloud(f"{name} is not a numeric array: {exc}") from exc
+    """Return points as a contiguous (N, 3) float32 array; raise InvalidPointCloud if empty/NaN/bad shape/dtype
+    (values beyond float32 count as inf)."""
+    arr = arrays.real(points, name, _invalid)
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise InvalidPointCloud(f"{name} must have shape (N, 3), got {arr.shape}")
     if arr.shape[0] == 0:
         raise InvalidPointCloud(f"{name} is empty; check the segmentation mask and the depth image")
+    with np.errstate(over="ignore"):
+        arr = arr.astype(np.float32, copy=False)
     bad = ~np.all(np.isfinite(arr), axis=1)
     if bad.any():
         raise InvalidPointCloud(f"{name} has {int(bad.sum())} of {arr.shape[0]} points with NaN or inf; drop invalid depth first")
@@ -29,10 +40,7 @@ def validate_points(points: np.ndarray, name: str = "points") -> np.ndarray:
 
 
 def _validate_K(K: np.ndarray) -> np.ndarray:
-    K = np.asarray(K, dtype=np.float64)
-    if K.shape != (3, 3) or not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0:
-        raise InvalidPointCloud(f"intrinsics K must be a finite (3, 3) matrix with positive fx, fy, got {K.tolist()}")
-    return K
+    return arrays.intrinsics(K, _invalid, "intrinsics K")
 
 
 def depth_to_points_cam(depth: np.ndarray, K: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
@@ -41,13 +49,13 @@ def depth_to_points_cam(depth: np.ndarray, K: np.ndarray, mask: np.ndarray | Non
     Only pixels with finite depth > 0 (and mask True, if given, (H, W) bool) are kept.
     Raises InvalidPointCloud if nothing is left.
     """
-    depth = np.asarray(depth)
+    depth = arrays.real(depth, "depth", _invalid)
     if depth.ndim != 2:
         raise InvalidPointCloud(f"depth must have shape (H, W), got {depth.shape}")
     K = _validate_K(K)
     valid = np.isfinite(depth) & (depth > 0)
     if mask is not None:
-        mask = np.asarray(mask)
+        mask = arrays.real(mask, "mask", _invalid)
         if mask.shape != depth.shape:
             raise InvalidPointCloud(f"mask shape {mask.shape} does not match depth shape {depth.shape}")
         valid &= mask.astype(bool)
@@ -64,8 +72,11 @@ def depth_to_points_cam(depth: np.ndarray, K: np.ndarray, mask: np.ndarray | Non
 def depth_to_points_world(
     depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, mask: np.ndarray | None = None
 ) -> np.ndarray:
-    """Back-project depth to (N, 3) float32 world-frame points using the camera pose T_world_cam."""
-    return se3.apply(T_world_cam, depth_to_points_cam(depth, K, mask))
+    """Back-project depth to (N, 3) float32 world-frame points using the camera pose T_world_cam
+    (a rigid (4, 4); the points must stay within float32)."""
+    T_world_cam = arrays.rigid_poses(T_world_cam, "T_world_cam", _invalid, single=True)
+    with np.errstate(over="ignore"):
+        return validate_points(se3.apply(T_world_cam, depth_to_points_cam(depth, K, mask)), "points_world")
 
 
 def project_points_cam(points_cam: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -91,15 +102,21 @@ def _from_open3d(pcd: o3d.geometry.PointCloud) -> np.ndarray:
 
 def voxel_downsample(points: np.ndarray, voxel_size: float) -> np.ndarray:
     """Average the points in each voxel of edge voxel_size metres (Open3D); returns (M, 3) float32."""
-    if not np.isfinite(voxel_size) or voxel_size <= 0:
+    voxel = _scalar(voxel_size, "voxel_size")
+    if voxel <= 0:
         raise InvalidPointCloud(f"voxel_size must be a positive number of metres, got {voxel_size}")
-    return _from_open3d(to_open3d(points).voxel_down_sample(float(voxel_size)))
+    pts = validate_points(points)
+    extent = float((pts.max(axis=0).astype(np.float64) - pts.min(axis=0)).max())
+    if extent / voxel >= _MAX_VOXELS_PER_AXIS:  # Open3D indexes voxels with int32
+        raise InvalidPointCloud(f"voxel_size {voxel:.3g} m is too small for a cloud spanning {extent:.3g} m "
+                                f"(over {_MAX_VOXELS_PER_AXIS:.3g} voxels per axis); crop the cloud or use larger voxels")
+    return _from_open3d(to_open3d(pts).voxel_down_sample(voxel))
 
 
 def remove_outliers(points: np.ndarray, nb_neighbors: int = 20, std_ratio: float = 2.0) -> np.ndarray:
     """Statistical outlier removal (Open3D): drop points whose mean neighbour distance is > std_ratio sigma."""
     pts = validate_points(points)
-    if nb_neighbors < 1 or std_ratio <= 0:
+    if _scalar(nb_neighbors, "nb_neighbors") < 1 or _scalar(std_ratio, "std_ratio") <= 0:
         raise InvalidPointCloud(f"need nb_neighbors >= 1 and std_ratio > 0, got {nb_neighbors}, {std_ratio}")
     if pts.shape[0] <= nb_neighbors:
         return pts
@@ -110,9 +127,9 @@ def remove_outliers(points: np.ndarray, nb_neighbors: int = 20, std_ratio: float
 def crop(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """Points inside the axis-aligned box lo <= p <= hi (both (3,), same frame); may return (0, 3)."""
     pts = validate_points(points)
-    lo, hi = np.asarray(lo, dtype=np.float32), np.asarray(hi, dtype=np.float32)
-    if lo.shape != (3,) or hi.shape != (3,) or np.any(lo > hi):
-        raise InvalidPointCloud(f"crop box needs lo, hi of shape (3,) with lo <= hi, got {lo} and {hi}")
+    lo, hi = (arrays.real(b, name, _invalid).astype(np.float64) for b, name in ((lo, "crop lo"), (hi, "crop hi")))
+    if lo.shape != (3,) or hi.shape != (3,) or np.isnan(lo).any() or np.isnan(hi).any() or np.any(lo > hi):
+        raise InvalidPointCloud(f"crop box needs lo, hi of shape (3,) with lo <= hi (inf allowed), got {lo} and {hi}")
     keep = np.all((pts >= lo) & (pts <= hi), axis=1)
     return pts[keep]
 
@@ -120,7 +137,7 @@ def crop(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 def farthest_point_indices(points: np.ndarray, n: int, rng: np.random.Generator | int | None = None) -> np.ndarray:
     """Indices (min(n, N),) of a farthest-point sample starting at a random point drawn from rng."""
     pts = validate_points(points).astype(np.float64)
-    if n < 1:
+    if _scalar(n, "n") < 1:
         raise InvalidPointCloud(f"farthest_point_sample needs n >= 1, got {n}")
     rng = np.random.default_rng(rng)
     N = pts.shape[0]

@@ -20,6 +20,8 @@ from mt3.geometry import pointcloud
 from mt3.robot.workspace import Workspace
 
 
+#: Largest pose grid (cells) a workspace may span: a 4 m cube at the default 4 cm cells.
+MAX_POSE_CELLS = 1_000_000
 _CORNERS = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], dtype=np.int64)
 
 
@@ -109,7 +111,12 @@ class VoxelOccupancyEncoder:
         c = self.config = config or VoxelOccupancyConfig()
         self.workspace = workspace
         self._lo = np.asarray(workspace.lo, dtype=np.float64)
-        self._shape = np.maximum(1, np.round(workspace.size / c.pose_cell_m)).astype(np.int64)
+        cells = np.maximum(1, np.round(workspace.size / c.pose_cell_m))
+        if float(np.prod(cells)) > MAX_POSE_CELLS:
+            raise ConfigError(f"the workspace {np.round(workspace.size, 3).tolist()} m gives a pose grid of "
+                              f"{float(np.prod(cells)):.3g} cells of {c.pose_cell_m} m (max {MAX_POSE_CELLS:,}); give a "
+                              "Workspace around the task, or check that the demos' poses are in metres")
+        self._shape = cells.astype(np.int64)
         self._cell = workspace.size / self._shape
         self._shape_grid = np.full(3, c.shape_cells, dtype=np.int64)
         self._shape_cell = np.full(3, 2 * c.shape_half_extent / c.shape_cells)
@@ -126,7 +133,11 @@ class VoxelOccupancyEncoder:
         shape = _soft_occupancy(pts, centre, self._shape_cell, self._shape_grid, self.config.shape_sigma_cells)
         w = self.config.shape_weight
         out = np.concatenate([np.sqrt(1 - w) * pose, np.sqrt(w) * shape])
-        return (out / np.linalg.norm(out)).astype(np.float32)
+        norm = float(np.linalg.norm(out))
+        if not norm > 0:  # no point landed in either grid: coordinates too large for float32 precision
+            raise InvalidPointCloud(f"points_world (centroid {np.round(pts.mean(axis=0), 3).tolist()} m) occupies no "
+                                    "cell of the embedding grids; world coordinates must be metres near the robot")
+        return (out / norm).astype(np.float32)
 
 
 #: Encoders by name (learned encoders register themselves where they are defined).

@@ -14,7 +14,7 @@ import numpy as np
 import torch
 
 from mt3.config import plain_fields
-from mt3.errors import ConfigError, RegistrationFailed
+from mt3.errors import ConfigError, InvalidPointCloud, RegistrationFailed
 from mt3.geometry import pointcloud, registration, se3, symmetry
 from mt3.perception.encoders import ENCODERS
 from mt3.perception.models.occupancy import OccupancyEncoder
@@ -65,8 +65,11 @@ class LearnedGeometryEncoder:
         """Embeddings (B, dim) float32 of B clouds (each (N_i, 3) world frame)."""
         n = self.model.config.backbone.n_points
         pts = np.stack([resample(pointcloud.validate_points(c, "points_world"), n, self.seed) for c in clouds])
-        z = self.model.encode(torch.as_tensor(pts, device=self.device))
-        return z.cpu().numpy().astype(np.float32)
+        z = self.model.encode(torch.as_tensor(pts, device=self.device)).cpu().numpy().astype(np.float32)
+        if not np.all(np.isfinite(z)):  # float32 overflow inside the network: never a silent NaN embedding
+            raise InvalidPointCloud(f"a cloud (max |coordinate| {float(np.abs(pts).max()):.3g} m) overflows the "
+                                    "encoder's float32 arithmetic; world coordinates must be metres near the robot")
+        return z
 
 
 @dataclass

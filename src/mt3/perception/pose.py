@@ -22,7 +22,7 @@ from scipy.spatial import cKDTree
 
 from mt3.config import plain_fields
 from mt3.errors import ConfigError, InvalidPointCloud, RegistrationFailed
-from mt3.geometry import pointcloud, registration, se3, so3
+from mt3.geometry import arrays, pointcloud, registration, se3, so3
 
 
 @dataclass(frozen=True)
@@ -120,9 +120,10 @@ def registration_inputs(points_demo_world: np.ndarray, points_live_world: np.nda
     """
     demo = pointcloud.validate_points(points_demo_world, "points_demo_world")
     live = pointcloud.validate_points(points_live_world, "points_live_world")
-    center = demo.mean(axis=0).astype(np.float64) if rotation_center is None else np.asarray(rotation_center, np.float64)
-    if center.shape != (3,) or not np.all(np.isfinite(center)):
-        raise InvalidPointCloud(f"rotation_center must be a finite (3,) world point, got {center}")
+    if rotation_center is None:
+        center = demo.mean(axis=0).astype(np.float64)
+    else:
+        center = arrays.real_array(rotation_center, "rotation_center", _invalid_center, (3,))
     src, tgt = pointcloud.voxel_downsample(demo, voxel_size), pointcloud.voxel_downsample(live, voxel_size)
     if len(src) < 10 or len(tgt) < 10:
         raise RegistrationFailed(
@@ -133,6 +134,10 @@ def registration_inputs(points_demo_world: np.ndarray, points_live_world: np.nda
         src, tgt = (p[np.sort(rng.choice(len(p), max_points, replace=False))] if len(p) > max_points else p
                     for p in (src, tgt))
     return center, src, tgt
+
+
+def _invalid_center(name: str, problem: str) -> InvalidPointCloud:
+    return InvalidPointCloud(f"{name} must be a finite (3,) world point: it {problem}")
 
 
 def confident_overlap(src: np.ndarray, tgt: np.ndarray, T_delta: np.ndarray, config: "RegistrationConfig") -> tuple[float, float]:

@@ -11,8 +11,9 @@ from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
 
-from mt3.errors import ConfigError, InvalidObservation, SegmentationFailed
-from mt3.robot.protocol import Observation
+from mt3.errors import ConfigError, SegmentationFailed
+from mt3.geometry import arrays
+from mt3.robot.protocol import Observation, invalid_observation
 
 _ARTICLES = ("the ", "a ", "an ")
 
@@ -35,21 +36,12 @@ def normalise_label(name: str) -> str:
 
 def frame_arrays(observation: Observation) -> tuple[np.ndarray, np.ndarray]:
     """(rgb (H, W, 3) uint8, depth (H, W) float32 m) of an observation, for segmenters that read
-    pixels; InvalidObservation (with the fix) when they are malformed."""
-    rgb, depth = np.asarray(observation.rgb), np.asarray(observation.depth)
-    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-        raise InvalidObservation(f"observation.rgb must be (H, W, 3) uint8, got shape {rgb.shape} dtype {rgb.dtype}; "
-                                 "convert with (rgb * 255).astype(np.uint8) if it is float in [0, 1]")
-    if depth.shape != rgb.shape[:2]:
-        raise InvalidObservation(f"observation.depth has shape {depth.shape}, rgb is {rgb.shape[:2]}; "
-                                 "register depth to the colour image first")
-    if not np.issubdtype(depth.dtype, np.floating):
-        raise InvalidObservation(f"observation.depth must be float metres, got dtype {depth.dtype}; "
-                                 "divide millimetres by 1000")
-    if not np.all(np.isfinite(depth)):
-        raise InvalidObservation(f"observation.depth has {int((~np.isfinite(depth)).sum())} NaN/inf pixels; "
-                                 "set invalid pixels to 0")
-    return rgb, depth.astype(np.float32, copy=False)
+    pixels. An Observation validates these when built; they are checked again here because they
+    may have been edited since (InvalidObservation with the fix); NaN/inf depth becomes 0 (invalid)
+    as in Observation."""
+    rgb = arrays.rgb_image(observation.rgb, invalid_observation)
+    depth, _ = arrays.depth_image(observation.depth, rgb.shape[:2], invalid_observation)
+    return rgb, depth
 
 
 class GroundTruthSegmenter:

@@ -24,10 +24,16 @@ _POLITE_PREFIX = re.compile(
 )
 
 
+#: Longer commands are refused (UnknownSkillError) before any template or text model sees them.
+MAX_COMMAND_CHARS = 500
+
+
 def normalise(text: str) -> str:
-    """Lowercase, punctuation to spaces (hyphens kept), politeness and articles dropped."""
+    """Lowercase, punctuation to spaces (hyphens kept), politeness and articles dropped.
+
+    A non-string raises ConfigError."""
     if not isinstance(text, str):
-        raise TypeError(f"command must be a string, got {type(text).__name__}")
+        raise ConfigError(f"a command is a string such as 'open the drawer', got {type(text).__name__}")
     text = text.lower().replace("\u2019", "'")
     text = re.sub(r"[^a-z0-9\-' ]+", " ", text)
     text = re.sub(r"(?<![a-z0-9])[-']|[-'](?![a-z0-9])", " ", text)  # stray dashes / quotes
@@ -255,7 +261,12 @@ class SkillMatcher:
         return sorted(best.items(), key=lambda kv: -kv[1])
 
     def match(self, command: str) -> Match:
-        """The unique micro skill meant by `command`; raises UnknownSkillError with the top-3 otherwise."""
+        """The unique micro skill meant by `command`; raises UnknownSkillError with the top-3 otherwise
+        (at once, without the text model, for a command with no words or over MAX_COMMAND_CHARS)."""
+        too_long = isinstance(command, str) and len(command) > MAX_COMMAND_CHARS
+        if too_long or not normalise(command):
+            shown = command if len(command) <= 80 else f"{command[:80]}... ({len(command)} characters)"
+            raise UnknownSkillError(shown, self.skills[:3])
         found = self.lookup(command)
         if found is not None:
             return found
