@@ -507,9 +507,6 @@ def test_cli_checkpoint_option_is_checked_before_any_work(value, tmp_path):
     assert passed.exit_code == 2 and "METHOD=DIR" not in passed.output and "no-such-suite" in passed.output
 
 
-@pytest.mark.xfail(strict=True, raises=(OSError, ValueError, KeyError),
-                   reason="known escape in mt3.eval.explain._load_episode (owned by eval): a missing or corrupt "
-                          "results.json raises FileNotFoundError / JSONDecodeError / KeyError, not an MT3Error")
 @pytest.mark.parametrize("results", [None, "garbage", '{"episodes": [{"plan": {"demo_id": "x"}}]}'])
 def test_cli_explain_with_a_missing_or_corrupt_results_file(results, tmp_path):
     if results is not None:

@@ -39,11 +39,23 @@ def project_world(points_world: np.ndarray, K: np.ndarray, T_world_cam: np.ndarr
 
 
 def _load_episode(run: Path, index: int):
-    results = json.loads((run / "results.json").read_text())
-    episodes = results["episodes"]
-    if not 0 <= index < len(episodes):
-        raise ConfigError(f"episode {index} is not in {run}/results.json (it has {len(episodes)} episodes, 0..{len(episodes) - 1})")
-    return results["config"], episodes[index]
+    """(config, episode record) of a bench run; ConfigError when results.json is missing, corrupt or incomplete."""
+    path = run / "results.json"
+    try:
+        results = json.loads(path.read_text())
+        config, episodes = results["config"], list(results["episodes"])
+        n = len(episodes)
+        record = episodes[index] if 0 <= index < n else None
+        if record is not None:
+            config["suite"], record["task"], record["rollout"]   # what explain_episode reads
+    except OSError as exc:
+        raise ConfigError(f"{run} is not a bench run directory: cannot read {path} ({exc.strerror or exc})") from exc
+    except (ValueError, KeyError, TypeError, IndexError) as exc:
+        raise ConfigError(f"{path} is corrupt or not written by `mt3 bench` ({type(exc).__name__}: {exc}); "
+                          "rerun the bench") from exc
+    if record is None:
+        raise ConfigError(f"episode {index} is not in {path} (it has {n} episodes, 0..{n - 1})")
+    return config, record
 
 
 def explain_episode(run: Path, index: int, out: Path | None = None) -> list[Path]:
