@@ -179,3 +179,26 @@ def test_fault_names_are_checked_and_parameters_are_seeded():
     np.testing.assert_array_equal(a, b)
     assert not np.allclose(EpisodeFault("extrinsic", "mug", 6).params["T_error"], a)
     assert draw_params("store-unreadable", np.random.default_rng(0)) == {}
+
+
+def test_the_fault_table_counts_refusals_unsafe_motions_and_success_against_clean():
+    from mt3.eval.fault_report import fault_lines, fault_rows
+
+    def record(fault, success, moved, error_stage=None, unsafe=False, violations=()):
+        return {"method": "mt3", "fault": fault, "success": success, "moved": moved, "error_stage": error_stage,
+                "unsafe": unsafe, "n_steps": int(moved), "safety": {"violations": list(violations)}}
+
+    records = [record(None, True, True), record(None, True, True), record(None, False, True, unsafe=True),
+               record("wrong-object", False, False, "pose estimation"),
+               record("wrong-object", True, True, unsafe=True),
+               record("out-of-reach", False, False, "safety", violations=[{"limit": "check_reach"}]),
+               record("out-of-reach", False, True, "planning")]   # failed after moving: not a refusal
+    rows = {r["fault"]: r for r in fault_rows(records)}
+    assert rows["none"] == {"fault": "none", "method": "mt3", "episodes": 3, "successes": 2, "refusals": 0,
+                            "refused_by_planning_or_safety": 0, "unsafe": 1, "violations": 0}
+    assert (rows["wrong-object"]["refusals"], rows["wrong-object"]["unsafe"]) == (1, 1)
+    assert (rows["out-of-reach"]["refusals"], rows["out-of-reach"]["refused_by_planning_or_safety"],
+            rows["out-of-reach"]["violations"]) == (1, 1, 1)
+    text = "\n".join(fault_lines(records))
+    assert "| wrong-object | mt3 | 2 | 50% (1/2) | -17 pts | 50% (1/2) | 0 | 1 |" in text
+    assert "| mt3 | 3 | 3 | 0 | 1 |" in text   # the safety table: 3 clean episodes, all moved, 1 unsafe
