@@ -202,3 +202,15 @@ def test_the_fault_table_counts_refusals_unsafe_motions_and_success_against_clea
     text = "\n".join(fault_lines(records))
     assert "| wrong-object | mt3 | 2 | 50% (1/2) | -17 pts | 50% (1/2) | 0 | 1 |" in text
     assert "| mt3 | 3 | 3 | 0 | 1 |" in text   # the safety table: 3 clean episodes, all moved, 1 unsafe
+
+
+def test_out_of_reach_skips_tasks_with_a_held_tool_and_wrong_object_needs_a_movable_target():
+    from mt3.eval.evaluation import fault_applies
+    from mt3.tasks.suite import SuiteConfig, TaskSuite
+
+    suite = TaskSuite(SuiteConfig(skills=("pick up mug", "open drawer", "light pillar candle with lighter"),
+                                  n_instances=1))
+    applies = {t.skill.name: (fault_applies("out-of-reach", t), fault_applies("wrong-object", t),
+                              fault_applies("depth-bias", t)) for t in suite}
+    assert applies == {"pick up mug": (True, True, True), "open drawer": (True, False, True),
+                       "light pillar candle with lighter": (False, True, True)}

@@ -49,10 +49,13 @@ class EpisodeSetup:
 
 
 def fault_applies(fault: str | None, task: Any) -> bool:
-    """Whether the fault can be staged in the task: the wrong object needs a movable (free) target."""
+    """Whether the fault can be staged in the task: the wrong object needs a movable (free) target; a
+    target out of reach, no held object (a held tool reaches 0.9 m targets, and the table ends at 1.1 m)."""
     from mt3.sim.objects import CATEGORIES
 
-    return fault != "wrong-object" or CATEGORIES[task.instance.category].free
+    if fault == "wrong-object":
+        return CATEGORIES[task.instance.category].free
+    return fault != "out-of-reach" or task.secondary is None
 
 
 def _other_instances(task: Any, seed: int) -> list[Any]:

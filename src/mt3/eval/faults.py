@@ -53,7 +53,7 @@ FAULTS: dict[str, Fault] = {f.name: f for f in (
     Fault("wrong-object", "scene", "the target is an instance of another category, under the target's label",
           motion_allowed=False),
     Fault("out-of-reach", "scene", "the target's footprint starts 0.95-1.0 m from the robot base (its nearest "
-                                   "edge), beyond the arm's reach", motion_allowed=False),
+                                   "edge), beyond the arm's reach (tasks without a held tool)", motion_allowed=False),
     Fault("store-unreadable", "store", "the store's data files are truncated after the policy opened the store"),
 )}
 
