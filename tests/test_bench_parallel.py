@@ -91,7 +91,7 @@ def test_a_killed_run_resumes_without_repeating_or_losing_an_episode(uninterrupt
     episode_job, demo_job = runner._episode_job, runner._demo_job
 
     def count_episode(*args):
-        calls["episodes"].append((args[3], args[5], args[6]))
+        calls["episodes"].append((args[3], args[5], args[6], args[7] or ""))   # method, task, rollout, fault
         return episode_job(*args)
 
     def count_demo(*args):
