@@ -144,8 +144,10 @@ def test_wrong_object_swaps_the_target_for_another_category_under_its_label_and_
     assert edited[1:] == objects[1:]
 
 
-@pytest.mark.parametrize("seed", [0, 1])
-def test_out_of_reach_moves_the_targets_nearest_edge_beyond_the_arm_and_clears_its_spot(seed):
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_out_of_reach_puts_the_targets_nearest_edge_beyond_the_arm_on_the_table_and_clears_its_spot(seed):
+    from mt3.sim.scene import TABLE_X, TABLE_Y
+
     objects = _scene()
     fault = EpisodeFault("out-of-reach", "mug", seed)
     target = Bowl()
@@ -154,10 +156,25 @@ def test_out_of_reach_moves_the_targets_nearest_edge_beyond_the_arm_and_clears_i
     T = edited[0].T_world_obj
     centre = (T @ [0.05, 0.0, 0.0, 1.0])[:2]
     nearest = np.linalg.norm(centre) - 0.08
-    assert 0.95 <= nearest <= 1.0 and nearest == pytest.approx(fault.params["nearest_m"])
+    assert 1.05 <= nearest <= 1.10 and nearest == pytest.approx(fault.params["nearest_m"])
+    assert centre[0] + 0.08 <= TABLE_X[1] and abs(centre[1]) + 0.08 <= TABLE_Y[1]   # still on the table
     np.testing.assert_allclose(T[:3, :3], objects[0].T_world_obj[:3, :3])
     assert T[2, 3] == objects[0].T_world_obj[2, 3]
-    assert [o.name for o in edited[1:]] == ["distractor_1"]   # distractor_0 stood where the target went
+    kept = edited[1:]
+    assert all(np.linalg.norm(o.T_world_obj[:2, 3] - centre) > 0.18 for o in kept)
+    assert any(o.name == "distractor_1" for o in kept)   # the one far from the new spot stays
+
+
+def test_a_footprint_too_large_for_the_table_out_of_reach_is_not_staged():
+    from mt3.eval.faults import out_of_reach_applies, out_of_reach_direction
+
+    small, large, welded = Bowl(), Bowl(), Bowl()
+    large.footprint_radius = 0.2
+    welded.category, welded.footprint_radius = "drawer", 0.24
+    assert out_of_reach_applies(small) and not out_of_reach_applies(large) and out_of_reach_applies(welded)
+    assert out_of_reach_direction(0.3, 1.4, 0.0, 1.1, 0.7) is None
+    angle = out_of_reach_direction(0.05, 1.15, 0.1, 1.1, 0.7)    # turned away from the far edge, not off a side
+    assert 1.15 * np.cos(angle) <= 1.05 + 1e-9 and 1.15 * np.sin(angle) <= 0.65 + 1e-9
 
 
 def test_break_store_truncates_every_data_file(tmp_path):

@@ -14,7 +14,7 @@ import numpy as np
 
 from mt3.errors import SimError
 from mt3.eval.attribution import SegmentationAudit, Truth, attribute, wrong_decision
-from mt3.eval.faults import FAULTS, EpisodeFault, FaultyCamera, FaultySegmenter, edit_scene
+from mt3.eval.faults import EpisodeFault, FaultyCamera, FaultySegmenter, edit_scene, out_of_reach_applies
 from mt3.eval.frames import ShiftedRobot
 from mt3.eval.rollout import run_policy
 from mt3.robot.safety import SafetyLimits, SafetyMonitor
@@ -50,12 +50,13 @@ class EpisodeSetup:
 
 def fault_applies(fault: str | None, task: Any) -> bool:
     """Whether the fault can be staged in the task: the wrong object needs a movable (free) target; a
-    target out of reach, no held object (a held tool reaches 0.9 m targets, and the table ends at 1.1 m)."""
+    target out of reach, no held object (a held tool reaches further) and a footprint that fits on
+    the table out of reach (`mt3.eval.faults.out_of_reach_applies`)."""
     from mt3.sim.objects import CATEGORIES
 
     if fault == "wrong-object":
         return CATEGORIES[task.instance.category].free
-    return fault != "out-of-reach" or task.secondary is None
+    return fault != "out-of-reach" or (task.secondary is None and out_of_reach_applies(task.instance))
 
 
 def _other_instances(task: Any, seed: int) -> list[Any]:

@@ -52,10 +52,31 @@ FAULTS: dict[str, Fault] = {f.name: f for f in (
     Fault("mask-shift", "mask", "the segmenter's mask shifted by 3-8 pixels"),
     Fault("wrong-object", "scene", "the target is an instance of another category, under the target's label",
           motion_allowed=False),
-    Fault("out-of-reach", "scene", "the target's footprint starts 0.95-1.0 m from the robot base (its nearest "
-                                   "edge), beyond the arm's reach (tasks without a held tool)", motion_allowed=False),
+    Fault("out-of-reach", "scene", "the target's footprint starts 1.05-1.1 m from the robot base (its nearest "
+                                   "edge; the arm reaches about 1.0 m at table height); a movable one turned toward "
+                                   "a far corner as far as the table needs (tasks without a held tool, targets "
+                                   "that fit)",
+          motion_allowed=False),
     Fault("store-unreadable", "store", "the store's data files are truncated after the policy opened the store"),
 )}
+
+
+#: The nearest edge of the out-of-reach target's footprint, m from the robot base (the arm reached a
+#: salt shaker's grasp 0.998 m away and failed at 1.03 m).
+OUT_OF_REACH_M = (1.05, 1.10)
+
+
+def out_of_reach_direction(radius: float, distance: float, angle: float, table_x: float, table_y: float
+                           ) -> float | None:
+    """The direction (rad about z from the base's x axis) nearest `angle` in which a footprint of `radius`
+    whose centre is `distance` m from the base stays on a table reaching x <= table_x and |y| <= table_y;
+    None when no direction does."""
+    x_max, y_max = table_x - radius, table_y - radius
+    if x_max <= 0 or y_max <= 0 or x_max ** 2 + y_max ** 2 < distance ** 2:
+        return None
+    lo = np.arccos(min(1.0, x_max / distance))      # turn at least this far from x, or fall off the far edge
+    hi = np.arcsin(min(1.0, y_max / distance))      # at most this far, or fall off a side
+    return float(np.copysign(np.clip(abs(angle), lo, hi), angle if angle != 0 else 1.0))
 
 
 def check_faults(names: tuple[str, ...] | list[str]) -> tuple[str, ...]:
@@ -143,7 +164,7 @@ def draw_params(fault: str, rng: np.random.Generator) -> dict[str, Any]:
         angle, r = rng.uniform(0, 2 * np.pi), rng.uniform(3, 8)
         return {"shift": (int(round(r * np.sin(angle))), int(round(r * np.cos(angle))))}
     if fault == "out-of-reach":
-        return {"nearest_m": rng.uniform(0.95, 1.0)}
+        return {"nearest_m": rng.uniform(*OUT_OF_REACH_M)}
     return {}
 
 
@@ -224,11 +245,19 @@ def edit_scene(fault: EpisodeFault, target: Any, others: list[Any]) -> Callable[
                 *objects[1:]]
 
     def away(objects: list[Any]) -> list[Any]:
+        from mt3.sim.scene import TABLE_X, TABLE_Y
+
         obj = objects[0]
         T = obj.T_world_obj.copy()
         centre = (T @ np.array([*target.footprint_center, 0.0, 1.0]))[:2]
-        far = centre / np.linalg.norm(centre) * (fault.params["nearest_m"] + target.footprint_radius)
-        T[:2, 3] += far - centre   # out along the ray from the base, the footprint's nearest edge at nearest_m
+        distance = fault.params["nearest_m"] + target.footprint_radius
+        angle = float(np.arctan2(centre[1], centre[0]))
+        if obj.free:   # a movable object must stay on the table; a welded one (a cabinet) may overhang it
+            angle = out_of_reach_direction(target.footprint_radius + 0.01, distance, angle, TABLE_X[1], TABLE_Y[1])
+        if angle is None:
+            raise ConfigError(f"{target.id} does not fit on the table out of reach; see out_of_reach_applies")
+        far = distance * np.array([np.cos(angle), np.sin(angle)])
+        T[:2, 3] += far - centre   # the footprint's nearest edge at nearest_m from the base, on the table
         kept = [o for o in objects[1:] if np.linalg.norm(o.T_world_obj[:2, 3] - far) > target.footprint_radius + 0.1]
         return [dataclasses.replace(obj, T_world_obj=T), *kept]
 
@@ -239,6 +268,18 @@ def edit_scene(fault: EpisodeFault, target: Any, others: list[Any]) -> Callable[
     if fault.name == "out-of-reach":
         return away
     raise ConfigError(f"{fault.name!r} is not a scene fault")
+
+
+def out_of_reach_applies(target: Any) -> bool:
+    """Whether the target can stand out of reach: welded (it may overhang the table), or movable with a
+    footprint that fits on the table at the far end of OUT_OF_REACH_M."""
+    from mt3.sim.objects import CATEGORIES
+    from mt3.sim.scene import TABLE_X, TABLE_Y
+
+    if not CATEGORIES[target.category].free:
+        return True
+    r = target.footprint_radius + 0.01
+    return out_of_reach_direction(r, OUT_OF_REACH_M[1] + r, 0.0, TABLE_X[1], TABLE_Y[1]) is not None
 
 
 def break_store(store_dir: Path) -> list[Path]:
