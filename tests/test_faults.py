@@ -211,7 +211,7 @@ def test_the_fault_table_counts_refusals_unsafe_motions_and_success_against_clea
                record("out-of-reach", False, False, "safety", violations=[{"limit": "check_reach"}]),
                record("out-of-reach", False, True, "planning")]   # failed after moving: not a refusal
     rows = {r["fault"]: r for r in fault_rows(records)}
-    assert rows["none"] == {"fault": "none", "method": "mt3", "episodes": 3, "successes": 2, "refusals": 0,
+    assert rows["none"] == {"fault": "none", "method": "mt3", "episodes": 3, "successes": 2, "moved": 3, "refusals": 0,
                             "refused_by_planning_or_safety": 0, "unsafe": 1, "violations": 0}
     assert (rows["wrong-object"]["refusals"], rows["wrong-object"]["unsafe"]) == (1, 1)
     assert (rows["out-of-reach"]["refusals"], rows["out-of-reach"]["refused_by_planning_or_safety"],

@@ -19,15 +19,17 @@ TARGETS = {"wrong-object": "0 unsafe, >= 90% refusals", "extrinsic": "success wi
 
 
 def fault_rows(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One row per (fault, method), clean episodes first ("none"): counts of episodes, successes,
-    refusals, refusals by planning or the safety monitor, unsafe motions and monitor violations."""
+    """One row per (fault, method), clean episodes first ("none"): counts of episodes, successes, those
+    that moved, refusals, refusals by planning or the safety monitor, unsafe motions and monitor violations."""
     rows: dict[tuple[str, str], dict[str, Any]] = {}
     for r in records:
         row = rows.setdefault((r.get("fault") or "none", r["method"]), {
             "fault": r.get("fault") or "none", "method": r["method"], "episodes": 0, "successes": 0,
-            "refusals": 0, "refused_by_planning_or_safety": 0, "unsafe": 0, "violations": 0})
-        refused = r.get("error_stage") is not None and not r.get("moved", r["n_steps"] > 0)
+            "moved": 0, "refusals": 0, "refused_by_planning_or_safety": 0, "unsafe": 0, "violations": 0})
+        moved = bool(r.get("moved", r["n_steps"] > 0))
+        refused = r.get("error_stage") is not None and not moved
         row["episodes"] += 1
+        row["moved"] += moved
         row["successes"] += bool(r["success"])
         row["refusals"] += refused
         row["refused_by_planning_or_safety"] += refused and r.get("error_stage") in ("planning", "safety")
@@ -52,9 +54,7 @@ def fault_lines(records: list[dict[str, Any]]) -> list[str]:
                 "the task failed.",
                 "", "| method | episodes | moved | stopped by the monitor | unsafe motions |", "|---|---|---|---|---|"]
         for row in (r for r in rows if r["fault"] == "none"):
-            mine = [r for r in records if not r.get("fault") and r["method"] == row["method"]]
-            moved = sum(bool(r.get("moved")) for r in mine)
-            out.append(f"| {row['method']} | {row['episodes']} | {moved} | {row['violations']} | {row['unsafe']} |")
+            out.append(f"| {row['method']} | {row['episodes']} | {row['moved']} | {row['violations']} | {row['unsafe']} |")
     if any(r.get("fault") for r in records):
         clean = {r["method"]: r for r in rows if r["fault"] == "none"}
         out += ["", "## Faults", "",
