@@ -26,7 +26,7 @@ def fault_rows(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
         row = rows.setdefault((r.get("fault") or "none", r["method"]), {
             "fault": r.get("fault") or "none", "method": r["method"], "episodes": 0, "successes": 0,
             "moved": 0, "refusals": 0, "refused_by_planning_or_safety": 0, "unsafe": 0, "violations": 0})
-        moved = bool(r.get("moved", r["n_steps"] > 0))
+        moved = bool(r.get("moved", r.get("n_steps", 0) > 0))
         refused = r.get("error_stage") is not None and not moved
         row["episodes"] += 1
         row["moved"] += moved
