@@ -86,7 +86,8 @@ def evaluate_episode(policy: Any, method: str, suite: Any, task: Any, k: int, st
     for attempt in range(SCENE_ATTEMPTS):   # a scene that cannot be built is redrawn, seeded
         stream = EVAL_STREAM + k + RETRY_STREAM * attempt
         fault = None if setup.fault is None else EpisodeFault(setup.fault, task.target, suite.scene_seed(task, stream))
-        edit = None if fault is None or fault.fault.kind != "scene" else edit_scene(fault, task.instance, _other_instances(task, suite.config.seed))
+        edit = None if fault is None or fault.fault.kind != "scene" else \
+            edit_scene(fault, task.instance, _other_instances(task, suite.config.seed))
         try:
             episode = make_episode(task, suite.scene_rng(task, stream), depth_noise=setup.depth_noise,
                                    planning_scene=setup.planning_scene, edit_scene=edit)
