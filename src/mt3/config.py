@@ -20,6 +20,13 @@ def to_plain(value: Any) -> Any:
     return value
 
 
+def json_default(value: Any) -> Any:
+    """`json.dumps(..., default=json_default)`: numpy arrays and scalars as plain lists and numbers."""
+    if isinstance(value, (np.ndarray, np.generic)):
+        return to_plain(value)
+    raise TypeError(f"cannot serialise {type(value).__name__} as JSON")
+
+
 def plain_fields(config: Any) -> None:
     """Replace numpy values in a dataclass's fields by plain ones (frozen dataclasses too), so a config
     built from numpy scalars serialises to JSON like one built from Python numbers."""

@@ -2,7 +2,7 @@
 line, appended and flushed to disk as each episode finishes, so a killed run loses at most the
 episodes that were still running and `mt3 bench --resume` goes on from the rest.
 
-An episode is identified by its key (method, task id, rollout index). A kill mid-write leaves a torn
+An episode is identified by its key (method, task id, rollout index, fault). A kill mid-write leaves a torn
 last line; reading drops it (and cuts the file back to the last whole record, so appends stay
 line-aligned). A malformed line anywhere else is corruption: `JournalError`.
 """
@@ -13,8 +13,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from mt3.config import json_default
 from mt3.errors import JournalError
 
 EpisodeKey = tuple[str, str, int, str]  # (method, task id, rollout index, fault or "")
@@ -28,7 +27,7 @@ def episode_key(record: dict[str, Any]) -> EpisodeKey:
 def plain_record(record: dict[str, Any]) -> dict[str, Any]:
     """The record as it reads back from the journal (numpy values to numbers and lists, tuples to lists):
     a run's results are the same whether its records were resumed or just computed."""
-    return json.loads(json.dumps(record, default=_json_default))
+    return json.loads(json.dumps(record, default=json_default))
 
 
 class EpisodeJournal:
@@ -64,7 +63,7 @@ class EpisodeJournal:
 
     def append(self, record: dict[str, Any]) -> None:
         """Write one record as a line and force it to disk."""
-        line = json.dumps(record, default=_json_default)
+        line = json.dumps(record, default=json_default)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         with self.path.open("a", encoding="utf-8") as f:
             f.write(line + "\n")
@@ -74,11 +73,3 @@ class EpisodeJournal:
     def clear(self) -> None:
         """Remove the journal (a fresh run)."""
         self.path.unlink(missing_ok=True)
-
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, (np.floating, np.integer, np.bool_)):
-        return value.item()
-    raise TypeError(f"cannot serialise {type(value).__name__} in an episode record")

@@ -13,6 +13,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from mt3.config import json_default
 from mt3.eval.attribution import STAGES
 from mt3.eval.fault_report import fault_lines, fault_rows
 from mt3.eval.stats import Proportion, two_proportion_z_test, wilson_interval
@@ -219,18 +220,11 @@ def write_report(run_dir: Path, records: list[dict[str, Any]], config: dict[str,
     }
     payload = {"config": config, "summary": summarise(clean(records)), "faults": fault_rows(records),
                "episodes": records}
-    paths["results"].write_text(json.dumps(payload, indent=1, default=_json_default))
+    paths["results"].write_text(json.dumps(payload, indent=1, default=json_default))
     paths["report"].write_text(render_markdown(records, config))
     plot_by_macro(clean(records), paths["plot"])
     return paths
 
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, (np.floating, np.integer, np.bool_)):
-        return value.item()
-    raise TypeError(f"cannot serialise {type(value).__name__}")
 
 
 def _xyz(v) -> str:
@@ -245,4 +239,3 @@ def _fallbacks(records: list[dict]) -> str:
         return ""
     return (f" Pose estimates answered by the registration fallback (the learned proposals failed the "
             f"overlap check): {sources.count('registration')} of {len(sources)}.")
-
