@@ -59,20 +59,6 @@ def fault_applies(fault: str | None, task: Any) -> bool:
     return fault != "out-of-reach" or (task.secondary is None and out_of_reach_applies(task.instance))
 
 
-def _other_instances(task: Any, seed: int) -> list[Any]:
-    """Instance 0 of every other movable category of the object library whose footprint fits the
-    target's (the wrong object's candidates; the distractors keep clear of the target's footprint)."""
-    from mt3.sim.objects import CATEGORIES, make_instance
-
-    out = []
-    for name, cat in sorted(CATEGORIES.items()):
-        if cat.free and name != task.instance.category:
-            inst = make_instance(name, 0, seed)
-            if inst.footprint_radius <= task.instance.footprint_radius:
-                out.append(inst)
-    return out
-
-
 def evaluate_episode(policy: Any, method: str, suite: Any, task: Any, k: int, store: Any,
                      setup: EpisodeSetup | None = None) -> dict[str, Any]:
     """Run evaluation rollout k of `task` with `policy`; return the episode record (poses in the policy's frame).
@@ -87,7 +73,7 @@ def evaluate_episode(policy: Any, method: str, suite: Any, task: Any, k: int, st
         stream = EVAL_STREAM + k + RETRY_STREAM * attempt
         fault = None if setup.fault is None else EpisodeFault(setup.fault, task.target, suite.scene_seed(task, stream))
         edit = None if fault is None or fault.fault.kind != "scene" else \
-            edit_scene(fault, task.instance, _other_instances(task, suite.config.seed))
+            edit_scene(fault, task.instance, seed=suite.config.seed)
         try:
             episode = make_episode(task, suite.scene_rng(task, stream), depth_noise=setup.depth_noise,
                                    planning_scene=setup.planning_scene, edit_scene=edit)

@@ -49,7 +49,8 @@ def fault_lines(records: list[dict[str, Any]]) -> list[str]:
     if any(r.get("safety") is not None for r in records):
         out += ["", "## Safety", "",
                 "Every command went through `mt3.robot.safety.SafetyMonitor` (workspace + 5 cm, the table, IK reach, "
-                "EE speed 1 m/s, 2.5 rad/s, 13 m/s^2, gripper changes); an open-loop plan was vetted whole before "
+                "EE speed 1 m/s, 2.5 rad/s, 13 m/s^2, gripper changes; the table's height is the scene's, given like "
+                "the planner's known table); an open-loop plan was vetted whole before "
                 "its first step. An unsafe motion: the robot moved on a decision the ground truth says is wrong, and "
                 "the task failed.",
                 "", "| method | episodes | moved | stopped by the monitor | unsafe motions |", "|---|---|---|---|---|"]

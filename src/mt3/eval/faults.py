@@ -229,13 +229,32 @@ class FaultySegmenter:
         return mask if f is None else corrupt_mask(mask, f.name, f.params)
 
 
-def edit_scene(fault: EpisodeFault, target: Any, others: list[Any]) -> Callable[[list[Any]], list[Any]]:
+def wrong_object_candidates(target: Any, seed: int) -> list[Any]:
+    """Instance 0 (at `seed`) of every other movable category of the object library whose footprint fits
+    the target's (the distractors keep clear of the target's footprint)."""
+    from mt3.sim.objects import CATEGORIES, make_instance
+
+    out = []
+    for name, cat in sorted(CATEGORIES.items()):
+        if cat.free and name != target.category:
+            inst = make_instance(name, 0, seed)
+            if inst.footprint_radius <= target.footprint_radius:
+                out.append(inst)
+    return out
+
+
+def edit_scene(fault: EpisodeFault, target: Any, others: list[Any] | None = None,
+               seed: int = 0) -> Callable[[list[Any]], list[Any]]:
     """The scene edit of a scene fault, for `make_episode(edit_scene=...)`: objects[0] is the target.
 
     target: the target's `ObjectInstance` (its footprint_center (2,) in the object frame, footprint_radius m).
-    others: instances of other categories for "wrong-object", one drawn per episode."""
+    others: instances of other categories for "wrong-object", one drawn per episode (None:
+    `wrong_object_candidates(target, seed)`)."""
     from mt3.sim.objects import CATEGORIES
     from mt3.sim.scene import SceneObject
+
+    if fault.name == "wrong-object" and others is None:
+        others = wrong_object_candidates(target, seed)
 
     def swap(objects: list[Any]) -> list[Any]:
         obj = objects[0]
@@ -263,7 +282,7 @@ def edit_scene(fault: EpisodeFault, target: Any, others: list[Any]) -> Callable[
 
     if fault.name == "wrong-object":
         if not others:
-            raise ConfigError("the wrong-object fault needs instances of another category in the suite")
+            raise ConfigError(f"no other movable category's instance fits the footprint of {target.id}")
         return swap
     if fault.name == "out-of-reach":
         return away
