@@ -37,3 +37,37 @@ def test_report_files(tmp_path):
 def test_the_report_names_its_privileged_inputs():
     text = render_markdown(_records(), {"suite": {}, "encoder": "voxel", "estimator": "learned"})
     assert "Privileged inputs" in text and "segmentation mask" in text and "collision geometry" in text
+
+
+def test_failure_causes_sit_beside_the_papers_and_sum_to_the_failures(tmp_path):
+    from mt3.eval.failure_causes import failure_counts
+
+    counts = failure_counts(_records())
+    assert counts["mt3"]["pose estimation"] == 2 and counts["mtact"]["execution"] == 7
+    assert sum(counts["mtact"].values()) == 7 and counts["mtact"]["retrieval"] == 0
+    md = render_markdown(_records(), {})
+    rows = {line.split("|")[1].strip(): line for line in md.splitlines() if line.startswith("| ")}
+    assert "2 (100.0 %)" in rows["pose estimation"] and "23.9 %" in rows["pose estimation"]
+    assert "7 (100.0 %)" in rows["planning + safety + execution"] and "29 %" in rows["planning + safety + execution"]
+    paths = write_report(tmp_path, _records(), {"name": "unit"})
+    assert paths["causes"].stat().st_size > 1000
+
+
+def test_macro_table_splits_seen_and_unseen():
+    s = summarise(_records())
+    assert s["mt3"]["macro_split"]["open"]["seen"]["n"] == 6 and s["mt3"]["macro_split"]["open"]["unseen"]["n"] == 4
+    assert s["mt3"]["macro_split"]["open"]["unseen"]["successes"] == 4   # i = 6..9, none a multiple of 5
+    row = next(line for line in render_markdown(_records(), {}).splitlines() if line.startswith("| open |"))
+    assert "(8/10)" in row and "(4/6)" in row and "(4/4)" in row
+
+
+def test_throughput_from_the_phase_times_and_not_for_a_resumed_run():
+    from mt3.eval.failure_causes import throughput
+
+    config = {"demos": [{"task": "a", "id": "1"}, {"task": "b", "attempt": 0, "rejected": "x"},
+                        {"task": "b", "id": "2"}],
+              "execution": {"workers": 2, "phase_s": {"demos": 30.0, "episodes": 36.0}}}
+    t = throughput(_records(), config)
+    assert t["tasks_taught_per_min"] == 4.0 and t["rollouts_per_hour"] == 2000.0
+    assert "4.0 tasks taught per minute" in render_markdown(_records(), config)
+    assert throughput(_records(), {**config, "resume": True}) is None and throughput(_records(), {}) is None

@@ -15,6 +15,7 @@ import numpy as np
 
 from mt3.config import json_default
 from mt3.eval.attribution import STAGES
+from mt3.eval.failure_causes import cause_lines, failure_counts, plot_causes, throughput, throughput_lines
 from mt3.eval.fault_report import fault_lines, fault_rows
 from mt3.eval.stats import Proportion, two_proportion_z_test, wilson_interval
 
@@ -42,6 +43,8 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
             "seen": proportion(r for r in mine if r["split"] == "seen").__dict__,
             "unseen": proportion(r for r in mine if r["split"] == "unseen").__dict__,
             "macro": {m: proportion(r for r in mine if r["macro"] == m).__dict__ for m in _macros(mine)},
+            "macro_split": {m: {split: proportion(r for r in mine if r["macro"] == m and r["split"] == split).__dict__
+                                for split in ("seen", "unseen")} for m in _macros(mine)},
             "failures": dict(Counter(r["failure"] for r in mine if not r["success"])),
             "timings": timing,
         }
@@ -118,10 +121,12 @@ def render_markdown(records: list[dict[str, Any]], config: dict[str, Any]) -> st
     for m in methods:
         s = summary[m]
         lines.append(f"| {m} | {_fmt(s['overall'])} | {_fmt(s['seen'])} | {_fmt(s['unseen'])} |")
-    lines += ["", "## Success by macro skill", "", "| macro skill | " + " | ".join(methods) + " |",
-              "|---|" + "---|" * len(methods)]
+    lines += ["", "## Success by macro skill (Fig. 6A)", "",
+              "| macro skill | " + " | ".join(f"{m} | {m} seen | {m} unseen" for m in methods) + " |",
+              "|---|" + "---|" * (3 * len(methods))]
     for macro in _macros(records):
-        cells = [_fmt(summary[m]["macro"][macro]) if macro in summary[m]["macro"] else "n/a" for m in methods]
+        cells = [" | ".join(_fmt(p) for p in (summary[m]["macro"][macro], *summary[m]["macro_split"][macro].values()))
+                 if macro in summary[m]["macro"] else "n/a | n/a | n/a" for m in methods]
         lines.append(f"| {macro} | " + " | ".join(cells) + " |")
     lines += [
         "",
@@ -140,11 +145,13 @@ def render_markdown(records: list[dict[str, Any]], config: dict[str, Any]) -> st
     for m in methods:
         f = summary[m]["failures"]
         lines.append(f"| {m} | " + " | ".join(str(f.get(s, 0)) for s in STAGES) + " |")
+    lines += cause_lines(records)
     lines += ["", "## Timings (median / p90, ms)", "",
               "| method | decision | planning | motion | episode |", "|---|---|---|---|---|"]
     for m in methods:
         t = summary[m]["timings"]
         lines.append(f"| {m} | {_ms(t['decision_s'])} | {_ms(t['planning_s'])} | {_ms(t['motion_s'])} | {_ms(t['episode_s'])} |")
+    lines += throughput_lines(records, config)
     lines += fault_lines(everything)
     lines += _seed_lines(records)
     if len(methods) > 1:
@@ -161,7 +168,8 @@ def render_markdown(records: list[dict[str, Any]], config: dict[str, Any]) -> st
 
 
 def plot_by_macro(records: list[dict[str, Any]], path: Path) -> None:
-    """Grouped bar chart of success per macro skill, one bar per method, Wilson error bars."""
+    """Grouped bar chart of success per macro skill (the analogue of Fig. 6A): per method a bar for the seen
+    and one (hatched) for the unseen instances, with Wilson error bars."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -169,15 +177,18 @@ def plot_by_macro(records: list[dict[str, Any]], path: Path) -> None:
 
     summary = summarise(records)
     methods, macros = list(summary), _macros(records) + ["overall"]
-    width = 0.8 / len(methods)
-    fig, ax = plt.subplots(figsize=(max(6, 1.2 * len(macros) * max(1, len(methods) / 2)), 4))
-    for i, m in enumerate(methods):
-        props = [summary[m]["overall"] if k == "overall" else summary[m]["macro"].get(k) for k in macros]
+    bars = [(m, split) for m in methods for split in ("seen", "unseen")]
+    width = 0.8 / len(bars)
+    fig, ax = plt.subplots(figsize=(max(6, 0.6 * len(macros) * max(1, len(bars) / 2)), 4))
+    for i, (m, split) in enumerate(bars):
+        props = [summary[m][split] if k == "overall" else summary[m]["macro_split"].get(k, {}).get(split)
+                 for k in macros]
         rates = [100 * p["successes"] / p["n"] if p and p["n"] else 0 for p in props]
         lo = [max(0.0, r - 100 * p["low"]) if p and p["n"] else 0 for r, p in zip(rates, props)]
         hi = [max(0.0, 100 * p["high"] - r) if p and p["n"] else 0 for r, p in zip(rates, props)]
-        x = np.arange(len(macros)) + (i - (len(methods) - 1) / 2) * width
-        ax.bar(x, rates, width, yerr=[lo, hi], capsize=3, label=m)
+        x = np.arange(len(macros)) + (i - (len(bars) - 1) / 2) * width
+        ax.bar(x, rates, width, yerr=[lo, hi], capsize=2, label=f"{m} {split}", color=f"C{i // 2}",
+               hatch="//" if split == "unseen" else None, edgecolor="white" if split == "unseen" else None)
     ax.set_xticks(np.arange(len(macros)), macros, rotation=30, ha="right")
     ax.set_ylabel("success (%)")
     ax.set_ylim(0, 105)
@@ -217,12 +228,15 @@ def write_report(run_dir: Path, records: list[dict[str, Any]], config: dict[str,
         "results": run_dir / "results.json",
         "report": run_dir / "report.md",
         "plot": run_dir / "success_by_macro.png",
+        "causes": run_dir / "failure_causes.png",
     }
     payload = {"config": config, "summary": summarise(clean(records)), "faults": fault_rows(records),
+               "failure_causes": failure_counts(clean(records)), "throughput": throughput(clean(records), config),
                "episodes": records}
     paths["results"].write_text(json.dumps(payload, indent=1, default=json_default))
     paths["report"].write_text(render_markdown(records, config))
     plot_by_macro(clean(records), paths["plot"])
+    plot_causes(clean(records), paths["causes"])
     return paths
 
 
