@@ -97,7 +97,7 @@ class MT3:
         parts = default_components(encoder, estimator, segmenter, self.workspace)
         self.encoder, self.estimator, self.segmenter = parts["encoder"], parts["estimator"], parts["segmenter"]
         embed_store(store, self.encoder)
-        self.options = options  # k and SkillMatcher options (threshold, margin, embedder)
+        self.options = options  # k and SkillMatcher options (threshold, margin, embedder, llm)
         self._policy: PhasedPolicy | None = None
 
     def add_demo(self, demo: Any) -> str:
@@ -164,6 +164,18 @@ class MT3:
     def skills(self) -> list[str]:
         """The micro skills with at least one demo."""
         return list(self.store.skills())
+
+    def chain(self, request: str) -> list[str]:
+        """The taught micro skills, in order, that a long-horizon `request` ("make tea") needs, from the
+        language model given as `MT3(store, llm=LLMSkillChainer(...))`; each is a command for `plan`, to be
+        run one after the other on fresh observations. Raises ConfigError without an LLM and
+        UnknownSkillError when a step is not a taught skill (or the model answers "none")."""
+        from mt3.errors import ConfigError
+
+        llm = self.options.get("llm")
+        if llm is None:
+            raise ConfigError("MT3.chain needs a language model: MT3(store, llm=LLMSkillChainer(base_url, model))")
+        return llm.chain(request, self.skills())
 
     def __repr__(self) -> str:
         return f"MT3({self.store!r}, encoder={getattr(self.encoder, 'name', type(self.encoder).__name__)!r})"

@@ -41,6 +41,10 @@ class UnknownSkillError(MT3Error, LookupError):
         super().__init__(f"no known micro skill matches {command!r}.{hint}")
 
 
+class LanguageModelError(MT3Error):
+    """The language model server did not answer, or answered with no usable text; the message has its URL."""
+
+
 class RetrievalFailed(MT3Error):
     """Retrieval found no usable demonstration (for example no demo of the skill)."""
 

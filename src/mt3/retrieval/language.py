@@ -188,7 +188,7 @@ class Match:
     """The micro skill chosen for a command, how (template or semantic), and its score (1.0 for templates)."""
 
     skill: str
-    method: Literal["template", "semantic"]
+    method: Literal["template", "semantic", "llm"]
     score: float
 
 
@@ -198,7 +198,8 @@ class SkillMatcher:
     descriptions: optional extra phrasings per skill (for example the demos' descriptions) used by the
     semantic fallback. threshold: minimum cosine for a semantic match. margin: minimum lead over the
     runner-up skill. embedder: anything with `embed(texts) -> (n, D)` unit rows (default: MiniLM,
-    loaded only when a command does not match a template).
+    loaded only when a command does not match a template). llm: an `mt3.retrieval.llm.LLMSkillChainer`
+    asked instead of the embeddings when no template matches (off by default).
     """
 
     def __init__(
@@ -208,6 +209,7 @@ class SkillMatcher:
         threshold: float = 0.75,
         margin: float = 0.1,
         embedder=None,
+        llm=None,
     ):
         if not 0.0 < threshold <= 1.0:
             raise ConfigError(f"threshold must be in (0, 1], got {threshold}")
@@ -217,6 +219,7 @@ class SkillMatcher:
         self.threshold = float(threshold)
         self.margin = float(margin)
         self._embedder = embedder
+        self.llm = llm
         self._by_norm: dict[str, str] = {}
         for skill in self.skills:
             self._by_norm.setdefault(normalise(skill), skill)
@@ -270,6 +273,8 @@ class SkillMatcher:
         found = self.lookup(command)
         if found is not None:
             return found
+        if self.llm is not None:
+            return self.llm.match(command, self.skills)
         ranked = self.scores(command)
         if not ranked:
             raise UnknownSkillError(command, [])
