@@ -91,7 +91,8 @@ def _fault_names() -> list[str]:
 
 @app.command()
 def bench(
-    suite: str = typer.Option("quick", help="Preset: quick (default, <= 10 min), standard, controlled (yaw ±180°)."),
+    suite: str = typer.Option("quick", help="Preset: quick (default, <= 10 min), standard, controlled (yaw ±180°), "
+                                                 "thousand (the paper's 1,000 seen + 100 unseen tasks)."),
     methods: str = typer.Option("mt3", "--methods", "--method", help="Comma-separated: mt3, mtact, bc-bc, bc-ret, ret-bc."),
     skills: Optional[str] = typer.Option(None, help="Comma-separated micro skills (default: all)."),
     instances: Optional[int] = typer.Option(None, help="Instances per category (every fifth is unseen)."),
@@ -140,7 +141,7 @@ def bench(
 
 @sim_app.command("tasks")
 def sim_tasks(
-    suite: str = typer.Option("all", help="Suite: a preset (quick, standard, controlled) or all."),
+    suite: str = typer.Option("all", help="Suite: a preset (quick, standard, controlled, thousand) or all."),
     instances: Optional[int] = typer.Option(None, help="Instances per category (every fifth is unseen)."),
     seed: int = typer.Option(0, help="Seed of the instances."),
     list_tasks: bool = typer.Option(False, "--list", help="Also list every task."),
