@@ -55,6 +55,7 @@ class BenchConfig:
     n_instances: int = 5
     per_macro: int | None = None
     indices: tuple[int, ...] | None = None
+    allocation: str | None = None  # "paper": the paper's task counts (mt3.tasks.suite.paper_allocation)
     perturb_grasp: bool = True
     demos_per_task: int = 1
     rollouts: int = 1
@@ -107,7 +108,8 @@ class BenchConfig:
         from mt3.tasks.suite import SuiteConfig
 
         return SuiteConfig(seed=self.seed, n_instances=self.n_instances, skills=self.skills,
-                           per_macro=self.per_macro, indices=self.indices, perturb_grasp=self.perturb_grasp,
+                           per_macro=self.per_macro, indices=self.indices, allocation=self.allocation,
+                           perturb_grasp=self.perturb_grasp,
                            yaw_range_deg=self.yaw_range_deg, distractors=self.distractors, split="all")
 
     def to_dict(self) -> dict[str, Any]:
@@ -133,7 +135,8 @@ class BenchConfig:
 #: Named presets for `mt3 bench --suite`: a suite preset of `mt3.tasks.suite.SUITES` plus the
 #: rollouts per task. "quick" is the default main job (<= 5 min on 2 cores).
 PRESETS: dict[str, dict[str, Any]] = {"quick": dict(rollouts=2), "standard": dict(rollouts=1),
-                                      "controlled": dict(rollouts=2), "all": dict(rollouts=2)}
+                                      "controlled": dict(rollouts=2), "thousand": dict(rollouts=2),
+                                      "all": dict(rollouts=2)}
 
 
 def preset(suite: str, **overrides: Any) -> BenchConfig:

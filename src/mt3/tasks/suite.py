@@ -10,7 +10,9 @@ be other instances of the target's category (never the same instance).
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import zlib
+from collections import Counter
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -20,12 +22,15 @@ from mt3.config import plain_fields
 from mt3.errors import ConfigError, SimError
 from mt3.geometry import se3
 from mt3.sim.objects import CATEGORIES, ObjectInstance, make_distractor, make_instance
-from mt3.sim.objects.base import TRAINING_SEED, lookup
+from mt3.sim.objects.base import TRAINING_SEED, lookup, split_of
 from mt3.sim.scene import TABLE_HEIGHT, TASK_SPACE_XY_HI, TASK_SPACE_XY_LO, SceneObject
 from mt3.tasks.family import MicroSkill, SkillContext
-from mt3.tasks.registry import SKILLS, get_skill
+from mt3.tasks.registry import SKILLS, get_skill, paper_tasks
 
 SPLITS = ("seen", "unseen", "all")
+#: How tasks are chosen: None, every selected skill on every instance index; "paper", as many tasks per
+#: macro skill and split as the paper's tables give it (`paper_allocation`).
+ALLOCATIONS = (None, "paper")
 PARK_POSE = se3.make_4dof(0.2, 0.6, TABLE_HEIGHT + 0.6, 0.0)   # secondary objects before the grasp
 REACH_SLACK = 0.03        # m the scripted EE keyframes may leave the task space by
 CLEARANCE = 0.012         # m between footprints
@@ -43,7 +48,9 @@ class SuiteConfig:
     perturb_grasp: held objects start at a grasp perturbed per episode (+-1 cm, +-10 deg).
     same_category: chance that a scene holds 1-2 other instances of the target's category among
     its distractors. per_macro: with `skills` None, only the first k registered micro skills of
-    each macro skill. indices: explicit instance indices (instead of 0..n_instances-1)."""
+    each macro skill. indices: explicit instance indices (instead of 0..n_instances-1).
+    allocation: "paper" takes the tasks of `paper_allocation` (n_instances, per_macro and indices are
+    then unused; `skills` and `split` still filter them)."""
 
     seed: int = 0
     n_instances: int = 5
@@ -55,9 +62,12 @@ class SuiteConfig:
     same_category: float = 0.5
     per_macro: int | None = None
     indices: tuple[int, ...] | None = None
+    allocation: str | None = None
 
     def __post_init__(self) -> None:
         plain_fields(self)
+        if self.allocation not in ALLOCATIONS:
+            raise ConfigError(f"SuiteConfig.allocation must be one of {ALLOCATIONS}, got {self.allocation!r}")
         if not 0 <= int(self.seed) < TRAINING_SEED:
             raise ConfigError(f"SuiteConfig.seed must be in [0, {TRAINING_SEED}): seeds from {TRAINING_SEED} on "
                               f"are the perception training stream, got {self.seed}")
@@ -99,6 +109,13 @@ class SuiteConfig:
     def instance_indices(self) -> tuple[int, ...]:
         return self.indices if self.indices is not None else tuple(range(self.n_instances))
 
+    def pairs(self) -> list[tuple[str, int]]:
+        """The (micro skill, instance index) pairs of the suite, before the split filter."""
+        if self.allocation == "paper":
+            chosen = set(self.skill_names())
+            return [(name, i) for name, i in paper_allocation() if name in chosen]
+        return [(name, i) for name in self.skill_names() for i in self.instance_indices()]
+
     def to_dict(self) -> dict:
         d = asdict(self)
         d["skills"] = list(self.skills) if self.skills is not None else None
@@ -119,13 +136,42 @@ class SuiteConfig:
 
 #: Suite presets (the `SuiteConfig` fields they set). quick: one micro skill per macro skill, 2 seen
 #: + 1 unseen instance each; standard: up to 3 micro skills per macro skill, the same instances;
-#: controlled: quick with the target yaw over +-180 deg.
+#: controlled: quick with the target yaw over +-180 deg; thousand: the paper's 1,000 seen and 100 unseen
+#: tasks (`paper_allocation`).
 SUITES: dict[str, dict[str, Any]] = {
     "quick": dict(per_macro=1, indices=(0, 1, 4)),
     "standard": dict(per_macro=3, indices=(0, 1, 4)),
     "controlled": dict(per_macro=1, indices=(0, 1, 4), yaw_range_deg=180.0),
+    "thousand": dict(allocation="paper"),
     "all": dict(),
 }
+
+
+def split_indices(split: str):
+    """The instance indices of a split, in order: seen 0, 1, 2, 3, 5, ...; unseen 4, 9, 14, ..."""
+    return (i for i in itertools.count() if split_of(i) == split)
+
+
+def paper_allocation() -> list[tuple[str, int]]:
+    """(micro skill, instance index) pairs with the paper's task counts: for each split and macro skill,
+    as many tasks as `seen_tasks.csv` / `unseen_tasks.csv` give that macro skill, dealt in turn over its
+    registered micro skills (registry order), each on the split's next instance index, so no pair
+    repeats. Seen tasks are on seen instances, unseen tasks on unseen ones. A macro skill of the
+    tables with no registered micro skill is a ConfigError."""
+    out = []
+    for split in ("seen", "unseen"):
+        need: Counter = Counter()
+        for macro, _, n in paper_tasks(split):
+            need[macro] += n
+        for macro, n in need.items():
+            skills = [name for name, s in SKILLS.items() if s.macro == macro]
+            if not skills:
+                raise ConfigError(f"the paper's {split} table gives macro skill {macro!r} {n} tasks, but no "
+                                  "micro skill of it is registered")
+            index = list(itertools.islice(split_indices(split), -(-n // len(skills))))
+            out += [(skills[j % len(skills)], index[j // len(skills)]) for j in range(n)]
+    order = {name: k for k, name in enumerate(SKILLS)}
+    return sorted(out, key=lambda p: (order[p[0]], p[1]))
 
 
 def preset_fields(preset: str, /, **overrides: Any) -> dict[str, Any]:
@@ -293,18 +339,16 @@ class TaskSuite:
         self.config = config or SuiteConfig()
         c = self.config
         self.tasks: list[Task] = []
-        for name in c.skill_names():
+        for name, i in c.pairs():
             skill = SKILLS[name]
-            for i in c.instance_indices():
-                inst = make_instance(skill.category, i, c.seed)
-                if c.split != "all" and inst.split != c.split:
-                    continue
-                sec = make_instance(skill.secondary, i, c.seed) if skill.secondary else None
-                if sec is not None:  # a receptacle made to fit its held object (a hole to its peg)
-                    inst = dataclasses.replace(inst, params=skill.family.fit(inst.params, sec.params,
-                                                                             skill.params))
-                self.tasks.append(Task(skill, inst, sec, c.yaw_range_deg, c.distractors,
-                                       c.perturb_grasp, c.same_category))
+            inst = make_instance(skill.category, i, c.seed)
+            if c.split != "all" and inst.split != c.split:
+                continue
+            sec = make_instance(skill.secondary, i, c.seed) if skill.secondary else None
+            if sec is not None:  # a receptacle made to fit its held object (a hole to its peg)
+                inst = dataclasses.replace(inst, params=skill.family.fit(inst.params, sec.params, skill.params))
+            self.tasks.append(Task(skill, inst, sec, c.yaw_range_deg, c.distractors,
+                                   c.perturb_grasp, c.same_category))
         self._by_id = {t.id: t for t in self.tasks}
 
     def __len__(self) -> int:
