@@ -59,28 +59,41 @@ def fault_applies(fault: str | None, task: Any) -> bool:
     return fault != "out-of-reach" or (task.secondary is None and out_of_reach_applies(task.instance))
 
 
+def evaluation_episode(suite: Any, task: Any, k: int, depth_noise: bool = True, planning_scene: str = "observed",
+                       fault_name: str | None = None) -> tuple[Any, int, EpisodeFault | None]:
+    """Evaluation rollout k's `Episode` of `task`, its scene stream and its fault (None: clean): the scene of
+    `suite.scene_rng(task, EVAL_STREAM + k)`, redrawn from `+ RETRY_STREAM * attempt` when it cannot be built."""
+    from mt3.tasks.episode import make_episode
+
+    for attempt in range(SCENE_ATTEMPTS):
+        stream = EVAL_STREAM + k + RETRY_STREAM * attempt
+        fault = None if fault_name is None else EpisodeFault(fault_name, task.target, suite.scene_seed(task, stream))
+        edit = None if fault is None or fault.fault.kind != "scene" else \
+            edit_scene(fault, task.instance, seed=suite.config.seed)
+        try:
+            return (make_episode(task, suite.scene_rng(task, stream), depth_noise=depth_noise,
+                                 planning_scene=planning_scene, edit_scene=edit), stream, fault)
+        except SimError:
+            if attempt == SCENE_ATTEMPTS - 1:
+                raise
+    raise AssertionError("unreachable")
+
+
+def guarded(robot: Any, workspace: Workspace, table_z: float) -> SafetyMonitor:
+    """`robot` behind the bench's safety monitor: default limits over `workspace`, the table at `table_z`."""
+    return SafetyMonitor(robot, workspace, SafetyLimits(table_z=table_z))
+
+
 def evaluate_episode(policy: Any, method: str, suite: Any, task: Any, k: int, store: Any,
                      setup: EpisodeSetup | None = None) -> dict[str, Any]:
     """Run evaluation rollout k of `task` with `policy`; return the episode record (poses in the policy's frame).
     `store`: the run's demo store, read for the retrieved demo's ground truth."""
     from mt3.sim.objects.base import instance_seed
     from mt3.sim.scene import TABLE_HEIGHT
-    from mt3.tasks.episode import make_episode
 
     setup = setup or EpisodeSetup()
     t0 = time.perf_counter()
-    for attempt in range(SCENE_ATTEMPTS):   # a scene that cannot be built is redrawn, seeded
-        stream = EVAL_STREAM + k + RETRY_STREAM * attempt
-        fault = None if setup.fault is None else EpisodeFault(setup.fault, task.target, suite.scene_seed(task, stream))
-        edit = None if fault is None or fault.fault.kind != "scene" else \
-            edit_scene(fault, task.instance, seed=suite.config.seed)
-        try:
-            episode = make_episode(task, suite.scene_rng(task, stream), depth_noise=setup.depth_noise,
-                                   planning_scene=setup.planning_scene, edit_scene=edit)
-            break
-        except SimError:
-            if attempt == SCENE_ATTEMPTS - 1:
-                raise
+    episode, stream, fault = evaluation_episode(suite, task, k, setup.depth_noise, setup.planning_scene, setup.fault)
     try:
         G = np.eye(4) if setup.T_new_world is None else setup.T_new_world
         gt = task.ground_truth(episode.world)
@@ -89,8 +102,7 @@ def evaluate_episode(policy: Any, method: str, suite: Any, task: Any, k: int, st
         if fault is not None and fault.fault.kind == "observation":
             robot = FaultyCamera(robot, fault)
         if setup.workspace is not None:
-            robot = SafetyMonitor(robot, setup.workspace,
-                                  SafetyLimits(table_z=float((G @ [0, 0, TABLE_HEIGHT, 1])[2])))
+            robot = guarded(robot, setup.workspace, float((G @ [0, 0, TABLE_HEIGHT, 1])[2]))
         if setup.faulty is not None:
             setup.faulty.start(fault)
         if setup.audit is not None:
