@@ -116,6 +116,7 @@ def bench(
     resume: bool = typer.Option(False, help="Go on with a killed run of this --name: keep its demos and checkpoints, skip the episodes in its episodes.jsonl."),
     faults: Optional[str] = typer.Option(None, help="Comma-separated faults, each run on every applicable episode again: " + ", ".join(_fault_names()) + " (mt3.eval.faults)."),
     safety: bool = typer.Option(True, help="Check every command with the safety monitor (mt3.robot.safety) and vet open-loop plans before they move."),
+    record_rerun: int = typer.Option(0, help="Write Rerun recordings (.rrd) of each method's first N episodes to <run>/rerun/."),
 ) -> None:
     """Record one demo per task, teach MT3 (and any other method), evaluate on fresh scenes, write a report."""
     from mt3.eval.parallel import default_workers
@@ -129,14 +130,16 @@ def bench(
                         checkpoints=_checkpoints(checkpoint), encoder=encoder,
                         estimator=estimator, world_shift=_floats(world_shift, 4, "--world-shift"),
                         segmenter=segmenter, planning_scene=planning_scene, workers=workers,
-                        ray_address=ray_address, resume=resume, faults=_csv(faults), safety=safety)
+                        ray_address=ray_address, resume=resume, faults=_csv(faults), safety=safety,
+                        record_rerun=record_rerun)
         if workers is None:
             config.workers = default_workers(config.n_jobs())
         run_dir = run_bench(config, progress=rich_progress)
     except MT3Error as exc:
         _fail(exc)
     console.print((run_dir / "report.md").read_text())
-    console.print(f"[green]wrote[/green] {run_dir}/report.md, results.json, success_by_macro.png, timings.csv")
+    console.print(f"[green]wrote[/green] {run_dir}/report.md, results.json, success_by_macro.png, "
+                  "failure_causes.png, timings.csv" + (", rerun/*.rrd" if record_rerun else ""))
 
 
 @sim_app.command("tasks")
@@ -254,12 +257,18 @@ def explain(
     run: Path = typer.Option(..., help="Run directory written by `mt3 bench`."),
     episode: int = typer.Option(..., help="Episode index in results.json."),
     out: Optional[Path] = typer.Option(None, help="Output directory (default: <run>/explain/<episode>)."),
+    rerun: bool = typer.Option(False, "--rerun", help="Also run the episode again, recording it as a Rerun .rrd."),
 ) -> None:
     """Save images explaining one episode's decision: scene vs demo, registration, transferred trajectory."""
-    from mt3.eval.explain import explain_episode
+    from mt3.eval.explain import explain_episode, rerun_recording
 
     try:
         paths = explain_episode(run, episode, out)
+        if rerun:
+            path, same = rerun_recording(run, episode, out)
+            paths.append(path)
+            if not same:
+                console.print("[yellow]the replayed episode ended differently from the recorded one[/yellow]")
     except MT3Error as exc:
         _fail(exc)
     for p in paths:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -35,7 +36,8 @@ class EpisodeSetup:
     workspace; given, every command goes through a `SafetyMonitor` over it (the table's height is the
     scene's, known like the planner's table). audit: the policy's segmenter, wrapped, so that its first
     mask is scored against the true target. faulty: the `FaultySegmenter` under the audit, for mask
-    faults. fault: a name of `mt3.eval.faults.FAULTS` (None: a clean episode).
+    faults. fault: a name of `mt3.eval.faults.FAULTS` (None: a clean episode). rerun_path: an `.rrd`
+    file to record the episode into (the robot is traced below the safety monitor).
     """
 
     max_steps: int = 900
@@ -46,6 +48,7 @@ class EpisodeSetup:
     audit: SegmentationAudit | None = None
     faulty: FaultySegmenter | None = None
     fault: str | None = None
+    rerun_path: str | None = None   # write the episode's Rerun recording here (`mt3.eval.rerun_log`)
 
 
 def fault_applies(fault: str | None, task: Any) -> bool:
@@ -101,6 +104,11 @@ def evaluate_episode(policy: Any, method: str, suite: Any, task: Any, k: int, st
         robot = episode.robot if setup.T_new_world is None else ShiftedRobot(episode.robot, setup.T_new_world)
         if fault is not None and fault.fault.kind == "observation":
             robot = FaultyCamera(robot, fault)
+        trace = None
+        if setup.rerun_path is not None:
+            from mt3.eval.rerun_log import TracedRobot
+
+            robot = trace = TracedRobot(robot)
         if setup.workspace is not None:
             robot = guarded(robot, setup.workspace, float((G @ [0, 0, TABLE_HEIGHT, 1])[2]))
         if setup.faulty is not None:
@@ -113,14 +121,16 @@ def evaluate_episode(policy: Any, method: str, suite: Any, task: Any, k: int, st
         if setup.faulty is not None:
             setup.faulty.start(None)
         episode.world.close()
-    demo_truth, T_demo0, points_demo = _truth_of_demo(store, rollout.plan.demo_id if rollout.plan else None)
+    demo_id = rollout.plan.demo_id if rollout.plan is not None else None
+    demo = store.get(demo_id) if demo_id else None
+    demo_truth, T_demo0, points_demo = _truth_of_demo(store, demo_id, demo)
     attribution = attribute(rollout, success, live, demo_truth, T_demo0, points_demo_world=points_demo,
                             mask_iou=None if setup.audit is None else setup.audit.first_iou)
     moved = robot.moved if isinstance(robot, SafetyMonitor) else rollout.n_steps > 0
     wrong = "fault forbids motion" if fault is not None and not fault.fault.motion_allowed else wrong_decision(attribution)
     unsafe = moved and wrong is not None and (wrong == "fault forbids motion" or not success)
     timings = {**rollout.timings, "episode_s": time.perf_counter() - t0}
-    return {
+    record = {
         "method": method, "task": task.id, "skill": task.skill.name, "macro": task.skill.macro,
         "category": task.instance.category, "instance": task.instance.id, "split": task.split,
         "rollout": k, "command": episode.command, "success": bool(success), "failure": attribution.stage,
@@ -136,6 +146,11 @@ def evaluate_episode(policy: Any, method: str, suite: Any, task: Any, k: int, st
         "moved": bool(moved), "unsafe": bool(unsafe), "wrong_decision": wrong,
         "safety": safety_record(robot) if isinstance(robot, SafetyMonitor) else None,
     }
+    if trace is not None:
+        from mt3.eval.rerun_log import write_episode
+
+        write_episode(Path(setup.rerun_path), trace, rollout.plan, demo, record)
+    return record
 
 
 def safety_record(monitor: SafetyMonitor) -> dict[str, Any]:
@@ -144,11 +159,10 @@ def safety_record(monitor: SafetyMonitor) -> dict[str, Any]:
                            for v in monitor.violations]}
 
 
-def _truth_of_demo(store, demo_id: str | None) -> tuple[Truth | None, np.ndarray | None, np.ndarray | None]:
+def _truth_of_demo(store, demo_id: str | None, demo) -> tuple[Truth | None, np.ndarray | None, np.ndarray | None]:
     """The retrieved demo's ground truth, first EE pose and object cloud (None when unknown)."""
-    if demo_id is None:
+    if demo is None:
         return None, None, None
-    demo = store.get(demo_id)
     meta = demo.metadata
     if "T_world_obj" not in meta:
         return None, None, None

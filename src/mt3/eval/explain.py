@@ -4,6 +4,8 @@
 2. registration.png: top-down and side views of the demo cloud before and after `T_delta`, over the live cloud.
 3. trajectory.png: the transferred trajectory (`T_delta @ T_world_ee_demo`) projected into the live view.
 The episode's scene is rebuilt from the run's seed, so nothing but results.json and the store is needed.
+`rerun_recording` runs the episode again with the run's settings and records it as a Rerun `.rrd`
+(`mt3.eval.rerun_log`).
 """
 from __future__ import annotations
 
@@ -142,3 +144,16 @@ def explain_episode(run: Path, index: int, out: Path | None = None) -> list[Path
     fig.savefig(paths[-1], dpi=100)
     plt.close(fig)
     return paths
+
+
+def rerun_recording(run: Path, index: int, out: Path | None = None) -> tuple[Path, bool]:
+    """Episode `index` of a bench run, run again (`mt3.eval.runner.replay_episode`) and recorded into
+    `<out>/episode.rrd`; returns the file and whether the replay ended as the recorded episode did."""
+    from mt3.eval.runner import replay_episode
+
+    run = Path(run)
+    _, record = _load_episode(run, index)
+    out = Path(out) if out is not None else run / "explain" / str(index)
+    path = out / "episode.rrd"
+    again = replay_episode(run, record, path)
+    return path, (again["success"], again["failure"]) == (record["success"], record["failure"])

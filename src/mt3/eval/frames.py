@@ -42,7 +42,8 @@ class ShiftedRobot:
 
     def plan_to(self, T_world_ee: np.ndarray) -> MotionReport:
         report = self.robot.plan_to(self.G_inv @ T_world_ee)
-        return dataclasses.replace(report, T_world_ee_reached=self.G @ report.T_world_ee_reached)
+        path = None if report.T_world_ee_path is None else self.G @ report.T_world_ee_path
+        return dataclasses.replace(report, T_world_ee_reached=self.G @ report.T_world_ee_reached, T_world_ee_path=path)
 
     def joint_positions(self) -> np.ndarray:
         return self.robot.joint_positions()

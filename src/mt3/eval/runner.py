@@ -15,6 +15,7 @@ checkpoints, skips the journaled episodes and runs the rest. A store whose recor
 from __future__ import annotations
 
 import csv
+import dataclasses
 import functools
 import json
 import shutil
@@ -41,7 +42,7 @@ from mt3.eval.report import write_report
 from mt3.robot.protocol import Observation
 
 #: BenchConfig fields that say how a run executes, not what it computes (a resumed run may change them).
-EXECUTION_FIELDS = ("workers", "ray_address", "resume", "out")
+EXECUTION_FIELDS = ("workers", "ray_address", "resume", "out", "record_rerun")
 
 
 @dataclass
@@ -76,6 +77,7 @@ class BenchConfig:
     resume: bool = False  # keep the run's store and journal; run only the episodes not yet journaled
     safety: bool = True  # every command through mt3.robot.safety.SafetyMonitor (default limits, the known table)
     faults: tuple[str, ...] = ()  # each also runs every episode again under it (mt3.eval.faults.FAULTS)
+    record_rerun: int = 0  # Rerun recordings of each method's first N clean episodes (runs/<name>/rerun/)
 
     def __post_init__(self) -> None:
         plain_fields(self)
@@ -88,6 +90,8 @@ class BenchConfig:
         for key in ("n_instances", "demos_per_task", "rollouts", "max_steps", "demo_attempts", "workers"):
             if getattr(self, key) < 1:
                 raise ConfigError(f"BenchConfig.{key} must be >= 1, got {getattr(self, key)}")
+        if self.record_rerun < 0:
+            raise ConfigError(f"BenchConfig.record_rerun must be >= 0, got {self.record_rerun}")
         if self.skills is not None:
             self.skills = tuple(self.skills)
         if self.indices is not None:
@@ -329,7 +333,9 @@ def _evaluate(ex, config: BenchConfig, suite, run_dir: Path, token: str, checkpo
     done = {episode_key(r): r for r in journal.read() if episode_key(r) in order}
     todo = [key for key in order if key not in done]
     where = str(run_dir.resolve())   # a worker's working directory may be another
-    jobs = [(config, where, token, m, checkpoints.get(m), task, k, f or None) for m, task, k, f in todo]
+    recorded = rerun_paths(config, run_dir.resolve(), list(order))
+    jobs = [(config, where, token, m, checkpoints.get(m), task, k, f or None, recorded.get((m, task, k, f)))
+            for m, task, k, f in todo]
     with progress("evaluating " + ", ".join(config.methods), len(order)) as bar:
         for _ in done:
             bar.advance()
@@ -338,6 +344,47 @@ def _evaluate(ex, config: BenchConfig, suite, run_dir: Path, token: str, checkpo
             done[episode_key(record)] = record
             bar.advance()
     return [done[key] for key in sorted(done, key=order.__getitem__)]
+
+
+def config_of_run(run_dir: Path) -> BenchConfig:
+    """The BenchConfig a run was made with (its run.json); ConfigError when the directory holds no run."""
+    identity = _load_json(Path(run_dir) / "run.json")
+    if identity is None:
+        raise ConfigError(f"{run_dir} holds no bench run (no run.json); run `mt3 bench` first")
+    names = {f.name for f in dataclasses.fields(BenchConfig)}
+    return BenchConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in identity.items() if k in names},
+                       out=str(Path(run_dir).parent))
+
+
+def replay_episode(run_dir: Path, record: dict[str, Any], rerun_path: Path) -> dict[str, Any]:
+    """Run a journaled episode (`record`: method, task, rollout, fault) again with its run's settings, store
+    and checkpoint, recording it into `rerun_path`; returns the new record (episodes are seeded, so it
+    should equal the old one)."""
+    config = config_of_run(run_dir)
+    method = record["method"]
+    if record.get("fault") == "store-unreadable":
+        raise ConfigError("an episode under the store-unreadable fault has no decision to record")
+    checkpoint = config.checkpoints.get(method)
+    if checkpoint is None and method != "mt3":
+        checkpoint = str(Path(run_dir) / "checkpoints" / method)
+    ev = _Evaluator(config, Path(run_dir) / "store", method, checkpoint)
+    suite = _suite(config)
+    return plain_record(evaluate_episode(ev.policy, method, suite, suite[record["task"]], int(record["rollout"]),
+                                         ev.store, ev.setup(config, record.get("fault"), str(rerun_path))))
+
+
+def rerun_paths(config: BenchConfig, run_dir: Path, keys: list[tuple]) -> dict[tuple, str]:
+    """The `.rrd` file of each recorded episode: each method's first `config.record_rerun` clean episodes
+    (in run order), as runs/<name>/rerun/<method>-<index>-<task>-<rollout>.rrd."""
+    out: dict[tuple, str] = {}
+    taken: dict[str, int] = {}
+    for i, (method, task, k, fault) in enumerate(keys):
+        if fault or taken.get(method, 0) >= config.record_rerun:
+            continue
+        taken[method] = taken.get(method, 0) + 1
+        name = "".join(c if c.isalnum() or c in "-_" else "_" for c in f"{method}-{i:04d}-{task}-{k}")
+        out[(method, task, k, fault)] = str(run_dir / "rerun" / f"{name}.rrd")
+    return out
 
 
 # ---------------------------------------------------------------------- jobs (run in any worker process)
@@ -401,15 +448,15 @@ class _Evaluator:
         perception = default_components(config.encoder, parts["estimator"], self.audit, workspace=self.workspace)
         self.policy = make_policy(method, self.store, checkpoint=checkpoint, **perception)
 
-    def setup(self, config: BenchConfig, fault: str | None) -> EpisodeSetup:
+    def setup(self, config: BenchConfig, fault: str | None, rerun_path: str | None = None) -> EpisodeSetup:
         return EpisodeSetup(config.max_steps, config.depth_noise,
                             None if config.world_shift is None else world_shift(*config.world_shift),
                             config.planning_scene, self.workspace if config.safety else None, self.audit,
-                            self.faulty, fault)
+                            self.faulty, fault, rerun_path)
 
 
 def _episode_job(config: BenchConfig, run_dir: str, token: str, method: str, checkpoint: str | None,
-                 task_id: str, k: int, fault: str | None = None) -> dict[str, Any]:
+                 task_id: str, k: int, fault: str | None = None, rerun_path: str | None = None) -> dict[str, Any]:
     """Evaluation rollout k of a task with `method` (`evaluate_episode`), under `fault` if given, as a
     plain JSON record. The policy is built once per process and run (`token` names the run's recorded
     store); under "store-unreadable" a fresh one is built over a copy of the store, whose data files are
@@ -419,7 +466,7 @@ def _episode_job(config: BenchConfig, run_dir: str, token: str, method: str, che
                lambda: _Evaluator(config, Path(run_dir) / "store", method, checkpoint))
     if fault != "store-unreadable":
         return plain_record(evaluate_episode(ev.policy, method, suite, suite[task_id], k, ev.store,
-                                             ev.setup(config, fault)))
+                                             ev.setup(config, fault, rerun_path)))
     import tempfile
 
     with tempfile.TemporaryDirectory(prefix="mt3-broken-store-") as tmp:

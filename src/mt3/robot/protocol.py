@@ -82,12 +82,14 @@ class Observation:
 
 @dataclass
 class MotionReport:
-    """What `Robot.plan_to` did: planning time, joint waypoints executed, pose reached."""
+    """What `Robot.plan_to` did: planning time, joint waypoints executed, pose reached, and (when the robot
+    reports it) the EE pose after each executed waypoint, (n, 4, 4)."""
 
     planning_time_s: float
     execution_time_s: float
     n_waypoints: int
     T_world_ee_reached: np.ndarray
+    T_world_ee_path: np.ndarray | None = None
 
 
 @runtime_checkable

@@ -312,11 +312,13 @@ class SimRobot:
             raise PlanningFailed(f"no collision-free path to the goal: {last}")
         planning_time = time.perf_counter() - t0
         t1 = time.perf_counter()
+        path = []
         for q in result.trajectory[1:]:
             self.world.set_arm_ctrl(q)
             self.world.step(self.world.substeps)
+            path.append(self.ee_pose())
         self.hold(5)
         return MotionReport(planning_time_s=planning_time,
                             execution_time_s=time.perf_counter() - t1,
                             n_waypoints=len(result.trajectory),
-                            T_world_ee_reached=self.ee_pose())
+                            T_world_ee_reached=self.ee_pose(), T_world_ee_path=np.stack(path) if path else None)
