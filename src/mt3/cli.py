@@ -14,7 +14,7 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from mt3.errors import MT3Error
+from mt3.errors import ConfigError, MT3Error
 
 app = typer.Typer(help="MT3: learn a manipulation task from one demonstration.", no_args_is_help=True,
                   pretty_exceptions_enable=False)
@@ -207,12 +207,19 @@ def demos_record(
     instances: Optional[int] = typer.Option(None, help="Instances per category."),
     per_task: int = typer.Option(1, help="Demos per seen task."),
     seed: int = typer.Option(0),
+    robot: Optional[str] = typer.Option(None, help="pkg.module:make_robot -- record one demo from this robot while a person moves the arm, instead of scripted demos."),
+    description: Optional[str] = typer.Option(None, help="With --robot: the task, e.g. 'open the drawer'."),
+    target: Optional[str] = typer.Option(None, "--object", help="With --robot: the target object's noun (needed when the description names two)."),
+    segmenter: Optional[str] = typer.Option(None, help="With --robot: segmenter of the first frame (default: mt3.api's; grounding-dino-sam on a real robot)."),
+    duration: Optional[float] = typer.Option(None, help="With --robot: record this many seconds from the start, without waiting for Enter."),
 ) -> None:
-    """Fill a DemoStore with scripted demos of the suite's seen tasks."""
+    """Fill a DemoStore with scripted demos of the suite's seen tasks, or (--robot) record one demo on a robot."""
     from mt3.data.store import DemoStore
     from mt3.eval.runner import preset, record_demos
     from mt3.tasks.suite import TaskSuite
 
+    if robot is not None:
+        return _record_on_robot(out, robot, description, target, segmenter, duration)
     try:
         config = preset(suite, skills=_csv(skills), n_instances=instances, seed=seed)
         the_suite = TaskSuite(config.suite_config())
@@ -224,6 +231,47 @@ def demos_record(
         _fail(exc)
     rejected = sum("rejected" in entry for entry in log)
     console.print(f"[green]stored[/green] {len(store)} demos in {out} ({rejected} scripted attempts rejected)")
+
+
+def _record_on_robot(out: Path, factory: str, description: Optional[str], target: Optional[str],
+                     segmenter: Optional[str], duration: Optional[float]) -> None:
+    """`mt3 demos record --robot`: the first frame, then the person's demonstration at 30 Hz, into the store."""
+    import importlib
+    import threading
+
+    from mt3.api import MT3, default_components
+    from mt3.data.recorder import DemoRecorder
+    from mt3.data.store import DemoStore
+
+    try:
+        if not description:
+            raise ConfigError("--robot needs --description, e.g. --description 'open the drawer'")
+        module, sep, attr = factory.partition(":")
+        if not sep or not module or not attr:
+            raise ConfigError(f"--robot takes pkg.module:make_robot, got {factory!r}")
+        try:
+            make_robot = getattr(importlib.import_module(module), attr)
+        except (ImportError, AttributeError) as exc:
+            raise ConfigError(f"cannot load --robot {factory!r}: {exc}") from exc
+        the_robot = make_robot()
+        seg = default_components(segmenter=segmenter)["segmenter"] if segmenter else None
+        recorder = DemoRecorder(the_robot, description, object_name=target, segmenter=seg)
+        interactive = duration is None
+        if interactive:
+            input("Move the arm out of the camera's view of the object, then press Enter for the first frame.")
+        first = the_robot.capture()
+        if interactive:
+            input("Bring the arm to the start (alignment) pose, then press Enter and demonstrate.")
+        recorder.start(first)
+        done = threading.Event()
+        if interactive:
+            console.print("recording at 30 Hz; press Enter to stop")
+            threading.Thread(target=lambda: (input(), done.set()), daemon=True).start()
+        demo = recorder.record_for(duration, stop=done.is_set)
+        demo_id = MT3(DemoStore(out)).add_demo(demo)
+    except MT3Error as exc:
+        _fail(exc)
+    console.print(f"[green]stored[/green] demo {demo_id} ({demo.skill!r}, {demo.n} samples, {demo.duration:.1f} s) in {out}")
 
 
 @demos_app.command("list")

@@ -155,6 +155,10 @@ class SimRobot:
     def capture(self) -> Observation:
         return self.world.capture()
 
+    def gripper_state(self) -> float:
+        """The gripper as commanded, 0 open .. 1 closed (what `mt3.data.recorder` records)."""
+        return float(self.world.gripper_command)
+
     # ------------------------------------------------------------------ for the safety monitor
     def joint_positions(self) -> np.ndarray:
         """The arm's joint angles (7,), in `assets.ARM_JOINTS` order."""

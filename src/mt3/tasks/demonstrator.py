@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Iterator
 
 import numpy as np
 
@@ -64,38 +65,44 @@ def _segment(T0: np.ndarray, T1: np.ndarray, speed: float, rate_hz: float) -> np
     return se3.interpolate(T0, T1, np.arange(1, n + 1) / n)
 
 
-def execute(episode: Episode, traj: ScriptedTrajectory) -> tuple[np.ndarray, np.ndarray]:
-    """Servo through the keyframes from the current pose; returns recorded (T_world_ee (N,4,4), gripper (N,)).
+def drive(episode: Episode, traj: ScriptedTrajectory) -> Iterator[None]:
+    """Servo through the keyframes from the current pose, yielding after every control period.
 
     After each keyframe the gripper command is applied; the robot holds the pose while the
     fingers move (until they settle, at most GRIP_TIMEOUT) and then for the keyframe's `wait`.
     """
     robot, world = episode.robot, episode.world
     rate = robot.control_hz
-    poses, grips = [world.T_world_ee], [world.gripper_command]
-
-    def tick(T: np.ndarray) -> None:
-        robot.servo(T)
-        poses.append(world.T_world_ee)
-        grips.append(world.gripper_command)
-
     T_prev = traj.T_world_ee[0]
     for i, (T_key, key) in enumerate(zip(traj.T_world_ee, traj.keyframes)):
         if i > 0:
             for T in _segment(T_prev, T_key, key.speed, rate):
-                tick(T)
+                robot.servo(T)
+                yield
         if key.gripper != world.gripper_command:
             world.set_gripper(key.gripper)
             prev = world.gripper_state
             for k in range(int(GRIP_TIMEOUT * rate)):
-                tick(T_key)
+                robot.servo(T_key)
+                yield
                 now = world.gripper_state
                 if k >= 3 and abs(now - prev) < 2e-3:
                     break
                 prev = now
         for _ in range(int(round(key.wait * rate))):
-            tick(T_key)
+            robot.servo(T_key)
+            yield
         T_prev = T_key
+
+
+def execute(episode: Episode, traj: ScriptedTrajectory) -> tuple[np.ndarray, np.ndarray]:
+    """`drive` through the keyframes; returns the recorded (T_world_ee (N,4,4), gripper (N,)), one sample
+    before the motion and one after every control period."""
+    world = episode.world
+    poses, grips = [world.T_world_ee], [world.gripper_command]
+    for _ in drive(episode, traj):
+        poses.append(world.T_world_ee)
+        grips.append(world.gripper_command)
     return np.stack(poses), np.asarray(grips, dtype=np.float64)
 
 
