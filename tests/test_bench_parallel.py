@@ -109,6 +109,22 @@ def test_a_killed_run_resumes_without_repeating_or_losing_an_episode(uninterrupt
     _assert_same_results(uninterrupted, run_dir)
 
 
+def test_a_partial_journal_is_a_shuffled_sample_and_reports(uninterrupted, tmp_path):
+    """Episodes run in a fixed shuffled order (not task by task), and `mt3 report` writes a partial run's
+    report from its journal, saying how much of the run it covers."""
+    from mt3.eval.runner import report_journal
+
+    order = [episode_key(r) for r in EpisodeJournal(uninterrupted / "episodes.jsonl").read()]
+    assert sorted(order) == sorted(episode_key(r) for r in _episodes(uninterrupted))
+    assert order != [episode_key(r) for r in _episodes(uninterrupted)]   # not the report's task order
+    run_dir = tmp_path / "run"
+    shutil.copytree(uninterrupted, run_dir)
+    journal = run_dir / "episodes.jsonl"
+    journal.write_text("".join(journal.read_text().splitlines(keepends=True)[:3]))
+    text = report_journal(run_dir).read_text()
+    assert "Partial run: 3 of 4 episodes" in text and "Episodes: 3." in text
+
+
 def test_resuming_with_other_settings_is_refused(uninterrupted, tmp_path):
     shutil.copytree(uninterrupted, tmp_path / "run")
     with pytest.raises(JournalError, match="rollouts"):

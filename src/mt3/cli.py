@@ -301,6 +301,19 @@ def demos_repair(store: Path = typer.Option(..., help="DemoStore directory (no o
 
 
 @app.command()
+def report(run: Path = typer.Option(..., help="Run directory written by `mt3 bench` (finished, running or killed).")) -> None:
+    """Write report.md of a run from its episode journal (a partial run's report says how much has run)."""
+    from mt3.eval.runner import report_journal
+
+    try:
+        path = report_journal(run)
+    except MT3Error as exc:
+        _fail(exc)
+    console.print(path.read_text())
+    console.print(f"[green]wrote[/green] {path}")
+
+
+@app.command()
 def explain(
     run: Path = typer.Option(..., help="Run directory written by `mt3 bench`."),
     episode: int = typer.Option(..., help="Episode index in results.json."),

@@ -103,7 +103,9 @@ def render_markdown(records: list[dict[str, Any]], config: dict[str, Any]) -> st
     lines = [
         f"# mt3 benchmark: {config.get('name', '')}",
         "",
-        f"Methods: {', '.join(methods)}. Episodes: {len(records)}. "
+        (f"**Partial run: {config['partial']} journaled so far** (they run in a shuffled order, so these are a "
+         "uniform sample; `mt3 bench --resume` finishes the run).\n\n" if config.get("partial") else "")
+        + f"Methods: {', '.join(methods)}. Episodes: {len(records)}. "
         f"Suite: {json.dumps(config.get('suite', {}))}."
         + (f" Perception: {config['encoder']} encoder, {config['estimator']} pose estimator." if "estimator" in config else "")
         + (f" Workspace (derived from the demos, world frame, m): lo {_xyz(config['workspace']['lo'])}, "

@@ -21,6 +21,7 @@ import json
 import shutil
 import time
 import uuid
+import zlib
 from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -325,13 +326,15 @@ def _checkpoints(config: BenchConfig, store, run_dir: Path) -> dict[str, str]:
 
 def _evaluate(ex, config: BenchConfig, suite, run_dir: Path, token: str, checkpoints: dict[str, str],
               journal: EpisodeJournal, progress: ProgressFn) -> list[dict[str, Any]]:
-    """Every (method, task, rollout, fault) episode not yet in the journal, as jobs, journaled as they finish;
-    returns all of the run's records in (fault, method, task, rollout) order, clean episodes first."""
+    """Every (method, task, rollout, fault) episode not yet in the journal, as jobs in a fixed shuffled order,
+    journaled as they finish; returns all of the run's records in (fault, method, task, rollout) order, clean
+    episodes first."""
     order = {(m, t.id, k, f or ""): i for i, (f, m, t, k) in enumerate(
         (f, m, t, k) for f in (None, *config.faults) for m in config.methods for t in suite
         for k in range(config.rollouts) if fault_applies(f, t))}
     done = {episode_key(r): r for r in journal.read() if episode_key(r) in order}
-    todo = [key for key in order if key not in done]
+    # Run in a fixed shuffled order, so that the journal of a run killed part way is a uniform sample of it.
+    todo = sorted((key for key in order if key not in done), key=lambda key: zlib.crc32(repr(key).encode()))
     where = str(run_dir.resolve())   # a worker's working directory may be another
     recorded = rerun_paths(config, run_dir.resolve(), list(order))
     jobs = [(config, where, token, m, checkpoints.get(m), task, k, f or None, recorded.get((m, task, k, f)))
@@ -371,6 +374,23 @@ def replay_episode(run_dir: Path, record: dict[str, Any], rerun_path: Path) -> d
     suite = _suite(config)
     return plain_record(evaluate_episode(ev.policy, method, suite, suite[record["task"]], int(record["rollout"]),
                                          ev.store, ev.setup(config, record.get("fault"), str(rerun_path))))
+
+
+def report_journal(run_dir: Path) -> Path:
+    """Write the report of a run from its episode journal -- a run still going, or killed part way (its
+    episodes ran in a shuffled order, so a partial journal is a uniform sample); returns report.md."""
+    run_dir = Path(run_dir)
+    config = config_of_run(run_dir)
+    records = EpisodeJournal(run_dir / "episodes.jsonl").read()
+    if not records:
+        raise ConfigError(f"{run_dir} has no journaled episodes yet")
+    from mt3.tasks.suite import TaskSuite
+
+    suite = TaskSuite(config.suite_config())
+    total = sum(fault_applies(f, t) for f in (None, *config.faults) for t in suite) * config.rollouts * len(config.methods)
+    recorded = _load_json(run_dir / "demos.json") or {}
+    meta = {**config.to_dict(), "demos": recorded.get("demos", []), "partial": f"{len(records)} of {total} episodes"}
+    return write_report(run_dir, records, meta)["report"]
 
 
 def rerun_paths(config: BenchConfig, run_dir: Path, keys: list[tuple]) -> dict[tuple, str]:
