@@ -167,3 +167,23 @@ def test_ambiguous_command_raises(matcher: SkillMatcher, command: str) -> None:
     with pytest.raises(UnknownSkillError) as info:
         matcher.match(command)
     assert set(info.value.suggestions[:2]) == {"open drawer", "close drawer"}
+
+
+def test_a_one_object_command_matches_by_its_target_noun_within_its_macro_skill():
+    from mt3.retrieval.language import SkillMatcher
+
+    skills = ["reorient lying can", "push box forward", "twist jar", "pick up knife", "open jar"]
+    nouns = {"reorient lying can": "lying_can", "push box forward": "box", "twist jar": "jar",
+             "pick up knife": "knife", "open jar": "jar"}
+    m = SkillMatcher(skills, nouns=nouns, embedder=_NoEmbedder())
+    assert m.lookup("reorient the lying can to stand upright").skill == "reorient lying can"
+    assert m.lookup("push the box into the marked zone").skill == "push box forward"
+    assert m.lookup("twist the jar open") is None          # a state word after the noun: not twist
+    assert m.lookup("lift the knife out of the knife block") is None   # a source object: not pick up
+    assert m.lookup("push the crate into the zone") is None             # another object
+    assert SkillMatcher(skills, embedder=_NoEmbedder()).lookup("push the box into the marked zone") is None
+
+
+class _NoEmbedder:
+    def embed(self, texts):
+        raise AssertionError("the template lookup must not need the text model")

@@ -48,7 +48,8 @@ class HierarchicalRetriever:
         """The SkillMatcher over the store's current skills."""
         skills = tuple(sorted(self.store.skills()))
         if self._matcher is None or skills != self._skills:
-            self._matcher = SkillMatcher(skills, **self.matcher_options)
+            nouns = {skill: self.object_name(skill) for skill in skills}
+            self._matcher = SkillMatcher(skills, nouns=nouns, **self.matcher_options)
             self._skills = skills
         return self._matcher
 

@@ -24,6 +24,11 @@ _POLITE_PREFIX = re.compile(
 )
 
 
+#: Words that, after the object, name the state another macro skill reaches ("twist the jar open" is open,
+#: not twist) or a source object ("lift the knife out of the block" is remove, not pick up): a one-object
+#: command with one of them there is not matched by its object noun.
+_STATE_WORDS = frozenset({"open", "closed", "shut", "on", "off", "out", "from"})
+
 #: Longer commands are refused (UnknownSkillError) before any template or text model sees them.
 MAX_COMMAND_CHARS = 500
 
@@ -199,7 +204,11 @@ class SkillMatcher:
     semantic fallback. threshold: minimum cosine for a semantic match. margin: minimum lead over the
     runner-up skill. embedder: anything with `embed(texts) -> (n, D)` unit rows (default: MiniLM,
     loaded only when a command does not match a template). llm: an `mt3.retrieval.llm.LLMSkillChainer`
-    asked instead of the embeddings when no template matches (off by default).
+    asked instead of the embeddings when no template matches (off by default). nouns: {skill: its target
+    object's noun} (the demos' object names): a one-object command whose parsed macro skill is exactly one
+    known one-object skill's, and whose object phrase starts with that skill's noun (followed by no state
+    word, `_STATE_WORDS`), is a template match too ("reorient the lying can to stand upright" ->
+    "reorient lying can").
     """
 
     def __init__(
@@ -210,6 +219,7 @@ class SkillMatcher:
         margin: float = 0.1,
         embedder=None,
         llm=None,
+        nouns: Mapping[str, str] | None = None,
     ):
         if not 0.0 < threshold <= 1.0:
             raise ConfigError(f"threshold must be in (0, 1], got {threshold}")
@@ -221,11 +231,15 @@ class SkillMatcher:
         self._embedder = embedder
         self.llm = llm
         self._by_norm: dict[str, str] = {}
+        self._one_object: dict[str, tuple[str, str]] = {}   # skill -> (macro, its noun's normal form)
         for skill in self.skills:
             self._by_norm.setdefault(normalise(skill), skill)
             canon = try_parse(skill)
             if canon is not None:
                 self._by_norm.setdefault(canon.skill, skill)
+                noun = (nouns or {}).get(skill)
+                if noun and len(canon.objects) == 1:
+                    self._one_object[skill] = (canon.macro, normalise(noun.replace("_", " ")))
         self._texts: list[tuple[str, str]] = []  # (skill, phrasing)
         for skill in self.skills:
             phrasings = {skill, describe(skill), *(descriptions or {}).get(skill, ())}
@@ -247,6 +261,13 @@ class SkillMatcher:
         parsed = try_parse(command)
         if parsed is not None and parsed.skill in self._by_norm:
             return Match(self._by_norm[parsed.skill], "template", 1.0)
+        if parsed is not None and len(parsed.objects) == 1:
+            phrase = parsed.objects[0]
+            hits = [s for s, (macro, noun) in self._one_object.items() if macro == parsed.macro
+                    and (phrase == noun or phrase.startswith(noun + " "))
+                    and not set(phrase[len(noun):].split()) & _STATE_WORDS]
+            if len(hits) == 1:
+                return Match(hits[0], "template", 1.0)
         return None
 
     def scores(self, command: str) -> list[tuple[str, float]]:

@@ -113,7 +113,8 @@ class BCPhase:
         if self._matcher is None:
             from mt3.retrieval.language import SkillMatcher
 
-            self._matcher = SkillMatcher(self.skills, descriptions=self.descriptions, embedder=self.embedder)
+            self._matcher = SkillMatcher(self.skills, descriptions=self.descriptions, embedder=self.embedder,
+                                         nouns=self.skills)
         match = self._matcher.match(command)
         plan.skill, plan.object_name = match.skill, self.skills[match.skill]
         plan.extras.update(match_method=match.method, match_score=float(match.score))
