@@ -288,6 +288,50 @@ def demos_list(store: Path = typer.Option(..., help="DemoStore directory."), ski
         _fail(exc)
 
 
+@demos_app.command("export")
+def demos_export(
+    directory: Path = typer.Argument(..., help="Output folder (new or empty)."),
+    store: Path = typer.Option(..., help="DemoStore directory."),
+    fmt: str = typer.Option("lerobot", "--format", help="lerobot (a LeRobotDataset v3.0) or npz (one .npz per demo)."),
+    skill: Optional[str] = typer.Option(None, help="Only this micro skill's demos."),
+) -> None:
+    """Export a store's demos as a LeRobotDataset (v3.0) or as .npz files."""
+    from mt3.data.io import export_demos
+    from mt3.data.lerobot import export_store
+    from mt3.data.store import DemoStore
+
+    try:
+        if fmt not in ("lerobot", "npz"):
+            raise ConfigError(f"--format must be 'lerobot' or 'npz', got {fmt!r}")
+        s = DemoStore(store, create=False)
+        n = len(s.list(skill))
+        if fmt == "lerobot":
+            export_store(s, directory, skill)
+        else:
+            export_demos(s, directory, skill)
+    except MT3Error as exc:
+        _fail(exc)
+    console.print(f"[green]exported[/green] {n} demos to {directory} ({fmt})")
+
+
+@demos_app.command("import")
+def demos_import(
+    directory: Path = typer.Argument(..., help="A folder written by `mt3 demos export` (LeRobot or npz)."),
+    store: Path = typer.Option(..., help="DemoStore directory (created if missing)."),
+) -> None:
+    """Add the demos of an export (a LeRobotDataset from mt3, or .npz files) to a store, embedded by mt3.api's encoder."""
+    from mt3.api import MT3
+    from mt3.data.lerobot import read_demos
+    from mt3.data.store import DemoStore
+
+    try:
+        demos = read_demos(directory)
+        ids = MT3(DemoStore(store)).add_demos(demos)
+    except MT3Error as exc:
+        _fail(exc)
+    console.print(f"[green]imported[/green] {len(ids)} demos from {directory} into {store}")
+
+
 @demos_app.command("repair")
 def demos_repair(store: Path = typer.Option(..., help="DemoStore directory (no other process may write to it meanwhile).")) -> None:
     """Restore the newest intact version of a damaged store; damaged files move to its quarantine/ folder."""

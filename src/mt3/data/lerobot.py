@@ -420,3 +420,27 @@ def _read_parquet(path: Path, columns: list[str]) -> pa.Table:
         return pq.read_table(path, columns=columns)
     except (OSError, pa.ArrowException) as exc:
         raise StoreError(f"{path} cannot be read as parquet ({type(exc).__name__}: {exc})") from exc
+
+
+# ---------------------------------------------------------------------------------------- store glue
+def export_store(store: Any, directory: str | os.PathLike, skill: str | None = None) -> Path:
+    """Export every demo of a DemoStore (of `skill` if given) as a LeRobotDataset at `directory`."""
+    ids = store.list(skill)
+    if not ids:
+        known = ", ".join(store.skills()) or "none"
+        raise ConfigError(f"no demos{f' of skill {skill!r}' if skill else ''} in the store to export "
+                          f"(skills in it: {known})")
+    return export_lerobot([store.get(i) for i in ids], directory, source_ids=ids)
+
+
+def read_demos(directory: str | os.PathLike) -> list[Demo]:
+    """The demos of an export folder: a LeRobot export (meta/info.json) or `.npz` files (`mt3.data.io`)."""
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise StoreError(f"{directory} is not a directory; pass a folder written by mt3 demos export")
+    if (directory / "meta/info.json").exists():
+        return import_lerobot(directory)
+    paths = sorted(directory.glob("*.npz"))
+    if not paths:
+        raise StoreError(f"{directory} holds neither a LeRobot dataset (meta/info.json) nor .npz demos")
+    return [load_demo_npz(p) for p in paths]
