@@ -318,6 +318,7 @@ def demos_export(
 def demos_import(
     directory: Path = typer.Argument(..., help="A folder written by `mt3 demos export` (LeRobot or npz)."),
     store: Path = typer.Option(..., help="DemoStore directory (created if missing)."),
+    rgb_format: str = typer.Option("jpeg", help="How the store encodes RGB: jpeg (lossy, small) or png (lossless)."),
 ) -> None:
     """Add the demos of an export (a LeRobotDataset from mt3, or .npz files) to a store, embedded by mt3.api's encoder."""
     from mt3.api import MT3
@@ -326,7 +327,7 @@ def demos_import(
 
     try:
         demos = read_demos(directory)
-        ids = MT3(DemoStore(store)).add_demos(demos)
+        ids = MT3(DemoStore(store, rgb_format=rgb_format)).add_demos(demos)
     except MT3Error as exc:
         _fail(exc)
     console.print(f"[green]imported[/green] {len(ids)} demos from {directory} into {store}")
