@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from mt3.sim.objects import (articulated_library, bowl, button, distractors, drawer, mug, peg, rigid_library,
-                              shape_sorter, special_library)
+from mt3.sim.objects import (articulated_library, bowl, button, distractors, drawer, mug, particle_library, peg,
+                              rigid_library, shape_sorter, special_library)
 from mt3.sim.objects.base import Category, ObjectInstance, instance_rng, lookup, split_of
 
 CORE: dict[str, Category] = {
@@ -22,9 +22,10 @@ CORE: dict[str, Category] = {
     "button": Category("button", button.sample, button.build, free=False,
                        tags=frozenset({"articulated"}), joints=("press", "latch")),
 }
-#: Every category: the core six, the rigid library and the articulated library.
+#: Every category: the core six, the rigid, articulated, special, shape-sorter and particle libraries.
 CATEGORIES: dict[str, Category] = {**CORE, **rigid_library.CATEGORIES, **articulated_library.CATEGORIES,
-                                   **special_library.CATEGORIES, **shape_sorter.CATEGORIES}
+                                   **special_library.CATEGORIES, **shape_sorter.CATEGORIES,
+                                   **particle_library.CATEGORIES}
 
 
 def builder_for(category: str):

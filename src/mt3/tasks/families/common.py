@@ -109,5 +109,69 @@ def monitor_reached(attr: str, threshold: float):
     return success
 
 
-__all__ = ["item", "rel", "point", "upright", "contacts", "touched_geoms", "held", "still", "pick_and_lift",
+__all__ = ["item", "rel", "point", "upright", "grain_positions", "contacts", "touched_geoms", "held", "still", "pick_and_lift",
            "carry", "Monitor", "monitor_reached", "FAST", "SLOW"]
+
+
+def grain_positions(world, label: str, suffixes, frame: str | None = None) -> np.ndarray:
+    """(n, 3) world positions of the bodies f"{label}/{suffix}" (grains, drops), or in object
+    `frame`'s frame."""
+    ids = [world.model.body(f"{label}/{s}").id for s in suffixes]
+    pts = world.data.xpos[ids].copy()
+    if frame is None:
+        return pts
+    T = np.linalg.inv(world.object_pose(frame))
+    return pts @ T[:3, :3].T + T[:3, 3]
+
+
+# --------------------------------------------------------------------------- sinks (fill, wash)
+SPOUT_CLEAR = 0.04    # m between the held object's top and the spout, and its bottom and the basin
+
+
+def held_extent(held) -> float:
+    """How far the held object reaches from its origin toward -x (its footprint circle)."""
+    c = np.asarray(getattr(held, "footprint_center", (0.0, 0.0)), float)
+    return float(held.footprint_radius + np.linalg.norm(c))
+
+
+def fit_sink(sink, held, _skill=None):
+    """A sink made to fit the held object: the spout SPOUT_CLEAR over it when it is held
+    SPOUT_CLEAR over the basin, the faucet's column beyond its reach, the basin around both."""
+    import dataclasses
+
+    reach = max(sink.reach, held_extent(held) + 0.04)
+    return dataclasses.replace(sink, reach=reach, sx=max(sink.sx, 2 * reach + 0.06),
+                               spout_z=sink.floor + 2 * SPOUT_CLEAR + float(held.height))
+
+
+def under_spout(sink, held, point=(0.0, 0.0)) -> np.ndarray:
+    """T_sink_held with the held object's `point` (xy, its frame) under the spout, its grasp turned
+    toward +x (away from the faucet's column), its top SPOUT_CLEAR below the spout."""
+    from mt3.geometry import se3, so3
+
+    g = held.grasp_pose[:2, 3] - np.asarray(point, float)
+    R = so3.exp(np.array([0.0, 0.0, -np.arctan2(g[1], g[0])]))
+    t = -R @ np.array([*point, 0.0])
+    t[2] = sink.spout_z - SPOUT_CLEAR - float(held.height)
+    return se3.make(R, t)
+
+
+class Running(Monitor):
+    """A monitor that runs the sink's tap (`mt3.sim.stream.Stream`) from the episode's start; the
+    families' own bookkeeping goes in `watch`."""
+
+    def __init__(self, ctx):
+        super().__init__(ctx)
+        self.stream = None
+
+    def update(self, world) -> None:
+        if self.stream is None:
+            from mt3.sim.stream import Stream
+
+            p = self.ctx.params
+            self.stream = Stream(world, self.ctx.target).configure(p.spout, p.drain_z)
+        self.stream(world)
+        self.watch(world)
+
+    def watch(self, world) -> None:
+        pass
