@@ -23,9 +23,10 @@ POUR_WAIT = 1.2                        # s held at the last angle
 
 
 def lip_axis(source) -> tuple[np.ndarray, np.ndarray]:
-    """(tilt axis, lip direction) in the source frame: turning about the fingers' closing axis
-    (EE y of the grasp, horizontal) tips the mouth toward u = axis x z."""
-    a = np.asarray(source.grasp_pose[:3, 1], float)
+    """(tilt axis, lip direction) in the source frame: turning about the grasp's EE x (square to
+    the fingers' closing axis, so the pads' normal forces hold the turn instead of friction alone)
+    tips the mouth toward u = axis x z."""
+    a = np.asarray(source.grasp_pose[:3, 0], float)
     a = a - a[2] * np.array([0.0, 0.0, 1.0])
     a /= np.linalg.norm(a)
     return a, np.cross(a, [0.0, 0.0, 1.0])

@@ -14,13 +14,12 @@ import mujoco
 import numpy as np
 
 from mt3.tasks import predicates as P
-from mt3.tasks.families.common import Running, carry, fit_sink, monitor_reached, under_spout
+from mt3.tasks.families.common import Running, carry, fit_sink, held_extent, monitor_reached, under_spout
 from mt3.tasks.family import FAST, SLOW, Family, shift
 
 WASH_S = 1.0
 SCRUB = 0.02
 RAYS = 5
-OUT = 0.12
 
 
 def wash_point(held) -> tuple[float, float]:
@@ -60,9 +59,9 @@ class InStream(Running):
 
 def demo(sink, held, _skill=None, offset=(0.0, 0.0, 0.0), scrubs: int = 2):
     T = shift(under_spout(sink, held, wash_point(held)), offset)
-    out = shift(T, (OUT, 0.0, 0.0))
+    out = shift(T, (held_extent(held) + 0.03, 0.0, 0.0))   # clear of the stream
     path = [shift(T, (0.0, s * SCRUB, 0.0)) for _ in range(scrubs) for s in (1, -1)]
-    return carry([out, T, *path, T, out], held.grasp_pose, [FAST, SLOW] + [SLOW] * len(path) + [SLOW, SLOW],
+    return carry([out, T, *path, T, out], held.grasp_pose, [FAST, FAST] + [SLOW] * len(path) + [SLOW, FAST],
                  [0.0, 0.2] + [0.0] * len(path) + [0.0, 0.2])
 
 

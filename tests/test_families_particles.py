@@ -1,0 +1,84 @@
+"""The particle families (stir, wash; pour, scoop and fill are built but not yet registered: their
+scripted demonstrations do not pass yet): each registered predicate passes its scripted
+demonstration and fails a scripted near miss. Rollouts run without rendering, one scene each."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from mt3.sim.objects import CATEGORIES, make_instance, particle_library
+from mt3.sim.stream import Stream
+from mt3.tasks.demonstrator import execute, go_to_start, world_keyframes
+from mt3.tasks.episode import make_episode
+from mt3.tasks.families import FAMILIES, stir, wash
+from mt3.tasks.families.common import grain_positions
+from mt3.tasks.registry import SKILLS
+from mt3.tasks.suite import SuiteConfig, TaskSuite
+
+
+def rollout(name: str, demo=None, scene: int = 0):
+    """Run skill `name` on instance 0 with its family's demonstrator replaced by `demo(p, s, q)`
+    (a near miss); returns (episode, success after 1 s)."""
+    task = TaskSuite(SuiteConfig(seed=0, n_instances=1, skills=(name,), distractors=(0, 3)))[0]
+    if demo is not None:
+        fam = dataclasses.replace(task.skill.family, demonstrator=demo)
+        task = dataclasses.replace(task, skill=dataclasses.replace(task.skill, family=fam))
+    ep = make_episode(task, np.random.default_rng(scene), render=False, phrasing=0)
+    traj = world_keyframes(task, ep.world.object_pose(task.target), ep.T_tcp_held)
+    go_to_start(ep, traj)
+    execute(ep, traj)
+    return ep, ep.settle_and_check()
+
+
+def test_families_and_categories_are_registered():
+    assert {"pour", "scoop", "fill", "wash", "stir"} <= set(FAMILIES)
+    count = {m: sum(s.macro == m for s in SKILLS.values()) for m in ("wash", "stir")}
+    assert count["wash"] >= 3 and count["stir"] >= 3, count
+    for name, cat in particle_library.CATEGORIES.items():
+        assert CATEGORIES[name] is cat and cat.n_instances >= 7
+        sizes = {round(make_instance(name, i).params.footprint_radius, 4) for i in range(7)}
+        assert len(sizes) == 7, name     # instances differ
+
+
+def test_filled_containers_hold_their_grains_inside():
+    p = make_instance("cereal_cup", 0).params
+    pts = p.grain_positions
+    assert len(pts) == p.n >= 30
+    assert np.all(np.hypot(pts[:, 0], pts[:, 1]) + p.grain_r <= p.inner_radius)
+    assert np.all(pts[:, 2] - p.grain_r >= p.floor_height)
+
+
+def test_stream_releases_drops_that_fall_and_drain():
+    ep, _ = rollout("wash bowl with water", demo=lambda p, s, q: wash.demo(p, s, q, scrubs=0))
+    mon = ep.world.monitors[0]
+    assert isinstance(mon.stream, Stream)
+    assert len(mon.stream.live) >= 1                     # drops are in the air
+    assert len(mon.stream.parked) >= 1                   # and drained ones were parked again
+    z = grain_positions(ep.world, "sink", ep.task.instance.params.drops, frame="sink")[:, 2]
+    assert z.min() < 0                                   # parked under the table
+
+
+def test_stir_passes_its_demo():
+    ep, ok = rollout("stir spoon in cup")
+    assert ok and ep.task.context(ep.world).monitor.best >= 2 * np.pi
+
+
+def test_stir_three_quarters_of_a_turn_fails():
+    ep, ok = rollout("stir spoon in cup", demo=lambda p, s, q: stir.demo(p, s, q, turns=0.75))
+    assert not ok and ep.task.context(ep.world).monitor.best < 2 * np.pi
+
+
+def test_stir_above_the_rim_fails():
+    ep, ok = rollout("stir spoon in cup", demo=lambda p, s, q: stir.demo(p, s, q, z=p.height + 0.01))
+    assert not ok and ep.task.context(ep.world).monitor.best == 0.0
+
+
+def test_wash_passes_its_demo():
+    ep, ok = rollout("wash bowl with water")
+    assert ok and ep.task.context(ep.world).monitor.time_in >= 1.0
+
+
+def test_wash_beside_the_stream_fails():
+    ep, ok = rollout("wash bowl with water",
+                     demo=lambda p, s, q: wash.demo(p, s, q, offset=(0.0, s.footprint_radius + 0.03, 0.0)))
+    assert not ok and ep.task.context(ep.world).monitor.time_in == 0.0
