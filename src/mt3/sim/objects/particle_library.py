@@ -221,7 +221,7 @@ class Scoop(Held):
     """An open-fronted flat scoop resting on its floor: the floor (bl long toward -x from the back
     wall at x = 0, bw wide, 2 mm thick) with side walls and a back wall `wall_h` tall, and a
     handle rising from the back wall top to `handle_z` and running on along +x. Working frame =
-    object frame; held across the handle's far part."""
+    object frame; held across the handle's far part, a foot under its end."""
 
     bl: float
     bw: float
@@ -275,6 +275,8 @@ def build_scoop(body, prefix: str, p: Scoop) -> None:
              quat=(np.cos(-a / 2), 0.0, np.sin(-a / 2), 0.0), mass=0.1 * m)
     add_geom(body, f"{prefix}handle", BOX, (p.handle_l / 2, 0.008, 0.004), (0.04 + p.handle_l / 2, 0, p.handle_z),
              p.rgba, mass=0.3 * m, friction=(1.2, 0.01, 0.002), condim=6)
+    add_geom(body, f"{prefix}rest", BOX, (0.003, 0.006, p.handle_z / 2), (0.04 + p.handle_l - 0.003, 0, p.handle_z / 2),
+             p.rgba, mass=0.05 * m)   # a foot under the handle's end: it stands level on the table
 
 
 def _mk(cls, **ranges):
