@@ -50,6 +50,8 @@ class Stream:
         d.qpos[self.qadr[i]:self.qadr[i] + 3] = q
         d.qvel[self.dadr[i]:self.dadr[i] + 3] = v
         m.geom_contype[self.geoms[i]] = m.geom_conaffinity[self.geoms[i]] = int(live)
+        # the broadphase filters on the body's flags (compiled as the OR of its geoms'), not the geom's
+        m.body_contype[self.bodies[i]] = m.body_conaffinity[self.bodies[i]] = int(live)
         m.body_gravcomp[self.bodies[i]] = 0.0 if live else 1.0
 
     @property
