@@ -1,6 +1,6 @@
-"""The particle families (stir, wash; pour, scoop and fill are built but not yet registered: their
-scripted demonstrations do not pass yet): each registered predicate passes its scripted
-demonstration and fails a scripted near miss. Rollouts run without rendering, one scene each."""
+"""The particle families (fill, stir, wash; pour and scoop are built but not registered: their
+scripted demonstrations do not pass 9/10 yet): each registered predicate passes its scripted demonstration and
+fails a scripted near miss. Rollouts run without rendering, one scene each."""
 from __future__ import annotations
 
 import dataclasses
@@ -10,8 +10,8 @@ from mt3.sim.objects import CATEGORIES, make_instance, particle_library
 from mt3.sim.stream import Stream
 from mt3.tasks.demonstrator import execute, go_to_start, world_keyframes
 from mt3.tasks.episode import make_episode
-from mt3.tasks.families import FAMILIES, stir, wash
-from mt3.tasks.families.common import grain_positions
+from mt3.tasks.families import FAMILIES, fill, pour, stir, wash  # noqa: F401 (pour.inside)
+from mt3.tasks.families.common import grain_positions, held_extent
 from mt3.tasks.registry import SKILLS
 from mt3.tasks.suite import SuiteConfig, TaskSuite
 
@@ -32,8 +32,8 @@ def rollout(name: str, demo=None, scene: int = 0):
 
 def test_families_and_categories_are_registered():
     assert {"pour", "scoop", "fill", "wash", "stir"} <= set(FAMILIES)
-    count = {m: sum(s.macro == m for s in SKILLS.values()) for m in ("wash", "stir")}
-    assert count["wash"] >= 3 and count["stir"] >= 3, count
+    count = {m: sum(s.macro == m for s in SKILLS.values()) for m in ("fill", "wash", "stir")}
+    assert count["fill"] >= 2 and count["wash"] >= 3 and count["stir"] >= 3, count
     for name, cat in particle_library.CATEGORIES.items():
         assert CATEGORIES[name] is cat and cat.n_instances >= 7
         sizes = {round(make_instance(name, i).params.footprint_radius, 4) for i in range(7)}
@@ -49,7 +49,9 @@ def test_filled_containers_hold_their_grains_inside():
 
 
 def test_stream_releases_drops_that_fall_and_drain():
-    ep, _ = rollout("wash bowl with water", demo=lambda p, s, q: wash.demo(p, s, q, scrubs=0))
+    # the bowl held beside the stream: the drops fall into the basin (a bowl under it keeps them)
+    ep, _ = rollout("wash bowl with water",
+                    demo=lambda p, s, q: wash.demo(p, s, q, offset=(0.0, s.footprint_radius + 0.03, 0.0)))
     mon = ep.world.monitors[0]
     assert isinstance(mon.stream, Stream)
     assert len(mon.stream.live) >= 1                     # drops are in the air
@@ -82,3 +84,28 @@ def test_wash_beside_the_stream_fails():
     ep, ok = rollout("wash bowl with water",
                      demo=lambda p, s, q: wash.demo(p, s, q, offset=(0.0, s.footprint_radius + 0.03, 0.0)))
     assert not ok and ep.task.context(ep.world).monitor.time_in == 0.0
+
+
+def test_wash_half_a_second_in_the_stream_fails():
+    # stopped with only the rim under the spout: it crosses the stream briefly, in and out
+    ep, ok = rollout("wash bowl with water", demo=lambda p, s, q: wash.demo(
+        p, s, q, offset=(s.footprint_radius - 0.025, 0.0, 0.0), scrubs=0))
+    t = ep.task.context(ep.world).monitor.time_in
+    assert not ok and 0.0 < t < 1.0, t
+
+
+def _filled(ep):
+    c = ep.task.context(ep.world)
+    pts = grain_positions(ep.world, c.target, c.params.drops, frame=c.secondary)
+    return int(pour.inside(c.secondary_params, pts).sum())
+
+
+def test_fill_passes_its_demo():
+    ep, ok = rollout("fill bowl with water")
+    assert ok and _filled(ep) >= fill.N
+
+
+def test_fill_beside_the_tap_fails():
+    ep, ok = rollout("fill bowl with water", demo=lambda p, s, q: fill.demo(
+        p, s, q, offset=(held_extent(s) + fill.CLEAR, 0.0, 0.0)))
+    assert not ok and _filled(ep) == 0

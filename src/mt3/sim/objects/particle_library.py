@@ -31,6 +31,10 @@ from mt3.sim.objects.special_library import Held, Pencil, _u, _work_body
 RGBA = tuple[float, float, float, float]
 GRAIN_FRICTION = (0.5, 0.005, 0.0001)
 GRAIN_GAP = 0.001        # m between lattice neighbours at build time
+#: Stiff grain contacts (time constant 4 ms = 2 physics steps, weighted 10:1 over the other geom's
+#: solref): with the default 20 ms a grain falling at 2 m/s sinks ~4 cm into what it lands on --
+#: through a 1 cm bowl floor.
+GRAIN_SOLREF, GRAIN_SOLMIX = (0.004, 1.0), 10.0
 PARK_Z = -0.12           # m: parked drops wait this far below the sink's origin (under the table top)
 
 
@@ -43,6 +47,7 @@ def grain_body(body: mujoco.MjsBody, name: str, pos, radius: float, mass: float,
         j = b.add_joint()
         j.name, j.type, j.axis = f"{name}_{'xyz'[k]}", SLIDE, axis
     g = add_geom(b, name, SPHERE, (radius,), rgba=rgba, mass=mass, friction=GRAIN_FRICTION, condim=3)
+    g.solref, g.solmix = GRAIN_SOLREF, GRAIN_SOLMIX
     if parked:
         b.gravcomp = 1.0
         g.contype = g.conaffinity = 0
