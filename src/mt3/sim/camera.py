@@ -97,6 +97,13 @@ class CameraRenderer:
                 f"could not create an OpenGL context for the head camera ({exc}); MUJOCO_GL="
                 f"{os.environ.get('MUJOCO_GL')!r}. Set MUJOCO_GL=egl (headless) before Python "
                 "imports mujoco, or build the world with render=False") from exc
+        #: flex id -> the geom its pixels count as: the first geom of the flex's object (the
+        #: subtree of its first vertex body's root), -1 if it has none.
+        self._flex_geom = np.full(model.nflex + 1, -1, np.int32)
+        for f in range(model.nflex):
+            root = model.body_rootid[model.flex_vertbodyid[model.flex_vertadr[f]]]
+            own = np.flatnonzero(model.body_rootid[model.geom_bodyid] == root)
+            self._flex_geom[f] = own[0] if len(own) and root != 0 else -1
         self._opt = mujoco.MjvOption()
         # Hide site and collision-only groups; show visual geoms (groups 0-2) only.
         self._opt.geomgroup[:] = [1, 1, 1, 0, 0, 0]
@@ -123,7 +130,8 @@ class CameraRenderer:
         return depth
 
     def geom_ids(self, data: mujoco.MjData, hide_group: int | None = None) -> np.ndarray:
-        """(H, W) int32 geom id per pixel, -1 for background or non-geom objects; `hide_group`
+        """(H, W) int32 geom id per pixel (a flex's pixels: its object's first geom), -1 for
+        background or other non-geom objects; `hide_group`
         leaves that geom group out of the render."""
         self._renderer.disable_depth_rendering()
         self._renderer.enable_segmentation_rendering()
@@ -137,7 +145,11 @@ class CameraRenderer:
         seg = self._renderer.render()
         self._renderer.disable_segmentation_rendering()
         ids = seg[..., 0].astype(np.int32)
-        ids[seg[..., 1] != int(mujoco.mjtObj.mjOBJ_GEOM)] = -1
+        kind = seg[..., 1]
+        flex = kind == int(mujoco.mjtObj.mjOBJ_FLEX)
+        ids[kind != int(mujoco.mjtObj.mjOBJ_GEOM)] = -1
+        if flex.any():   # a cloth's pixels count as its object's marker geom
+            ids[flex] = self._flex_geom[np.clip(seg[..., 0][flex], 0, len(self._flex_geom) - 1)]
         return ids
 
     def close(self) -> None:

@@ -42,7 +42,8 @@ class SceneObject:
     name: label, the category noun ("drawer") or "distractor_<k>"; lowercase [a-z0-9_].
     build(body, prefix): adds geoms / child bodies / joints / sites into `body` (body frame ==
         object frame: origin on the table surface under the object, z up), naming every element
-        with `prefix` = f"{name}/".
+        with `prefix` = f"{name}/". It may return a callable(spec) that adds the object's
+        spec-level elements (a cloth's flex and its equality); None otherwise.
     T_world_obj: (4, 4) initial pose (world frame). free: add a freejoint (movable) or weld.
     """
 
@@ -130,7 +131,9 @@ def _add_object(spec: mujoco.MjSpec, obj: SceneObject) -> None:
     if obj.free:
         body.add_freejoint(name=f"{obj.name}/free")
     try:
-        obj.build(body, f"{obj.name}/")
+        spec_level = obj.build(body, f"{obj.name}/")
+        if callable(spec_level):
+            spec_level(spec)
     except SimError:
         raise
     except Exception as exc:  # a builder bug: say which object

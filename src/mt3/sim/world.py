@@ -264,9 +264,16 @@ class SimWorld:
 
     # ----------------------------------------------------------------- contacts
     def _contact_bodies(self) -> tuple[np.ndarray, np.ndarray]:
+        """The two bodies of every contact; a flex side (geom -1: a cloth) counts as the body of
+        the flex's first vertex, inside its object's subtree."""
         n = self.data.ncon
-        geoms = self.data.contact.geom[:n] if n else np.zeros((0, 2), int)
-        b = self.model.geom_bodyid[geoms] if n else np.zeros((0, 2), int)
+        if not n:
+            return np.zeros(0, int), np.zeros(0, int)
+        m, geoms = self.model, self.data.contact.geom[:n]
+        b = m.geom_bodyid[geoms]
+        flex = geoms < 0
+        if flex.any():
+            b[flex] = m.flex_vertbodyid[m.flex_vertadr[self.data.contact.flex[:n][flex]]]
         return b[:, 0], b[:, 1]
 
     def subtree_bodies(self, name: str) -> np.ndarray:

@@ -33,6 +33,10 @@ MARK_T = 0.0002            # m, the marked patch's (visual) thickness over the t
 #: solref of a compliant pad face (a sponge, a towel, bristles) and of a garment on its padded board:
 #: it yields a few mm under a press, so a pad tilted by a degree still touches with its whole face.
 SOFT = (0.03, 1.0)
+#: A glazed / lacquered / ironed-cloth top: a pad (friction 0.4-0.5, the larger one counts) slides on it.
+TOP = dict(friction=(0.35, 0.005, 0.0001))
+#: A rubber-coated grip: its torsional friction (m) keeps a dragged pad from pivoting in the fingers.
+RUBBER = dict(GRIP, friction=(1.5, 0.04, 0.002))
 KINDS = ("board", "plate", "tray", "shelf", "garment")
 
 
@@ -92,15 +96,14 @@ def build_surface(body, prefix: str, p: Surface) -> None:
     if p.kind == "plate":   # the disc drawn, its flat well colliding as the inscribed square
         add_geom(body, f"{prefix}dish", CYLINDER, (p.sx / 2, p.thick / 2), (0, 0, z), p.rgba, contype=0, conaffinity=0)
         s = p.sx / 2 / np.sqrt(2)
-        add_geom(body, f"{prefix}top", BOX, (s, s, p.thick / 2), (0, 0, z), p.rgba, contype=1, conaffinity=1,
-                 group=3)
+        add_geom(body, f"{prefix}top", BOX, (s, s, p.thick / 2), (0, 0, z), p.rgba, group=3, **TOP)
         add_geom(body, f"{prefix}rim", CYLINDER, (p.sx / 2, 0.003), (0, 0, p.top_height + 0.003),
                  tuple(0.85 * c for c in p.rgba[:3]) + (1.0,), contype=0, conaffinity=0)
         add_geom(body, f"{prefix}well", CYLINDER, (0.8 * p.sx / 2, 0.0031), (0, 0, p.top_height + 0.0031), p.rgba,
                  contype=0, conaffinity=0)
     else:
         add_geom(body, f"{prefix}top", BOX, (p.sx / 2, p.sy / 2, p.thick / 2), (0, 0, z), p.rgba,
-                 friction=(0.6, 0.005, 0.0001), **(dict(solref=SOFT) if p.kind == "garment" else {}))
+                 **TOP, **(dict(solref=SOFT) if p.kind == "garment" else {}))
     if p.kind == "tray" and p.rim:
         w, hz = 0.006, p.top_height + p.rim / 2
         for k, s in enumerate((1, -1)):
@@ -164,7 +167,9 @@ class PadTool(Held):
 
     @property
     def work_grasp(self) -> np.ndarray:
-        """Pads 1.5 cm below the grip's top, fingers closing across it (along y)."""
+        """Pads 1.5 cm below the grip's top, fingers closing across it (along y): the fingertips end
+    >= 1.6 cm over the pad (grips are >= 6 cm tall), room for a +-1 cm grasp shift and the
+    creep of a pressed tool."""
         return topdown((0.0, 0.0, self.height - 0.015), np.pi / 2)
 
     @property
@@ -180,7 +185,7 @@ def build_pad_tool(body, prefix: str, p: PadTool) -> None:
     add_geom(body, f"{prefix}pad", BOX, (p.lx / 2, p.ly / 2, p.pt / 2), (0, 0, p.pt / 2), p.rgba,
              mass=0.3 * p.mass, friction=(p.friction, 0.005, 0.0001), condim=3, solref=SOFT)
     add_geom(body, f"{prefix}grip", BOX, (p.gx / 2, p.gy / 2, p.gh / 2), (0, 0, p.pt + p.gh / 2), p.grip_rgba,
-             mass=0.7 * p.mass, **GRIP)
+             mass=0.7 * p.mass, **RUBBER)
 
 
 def _tool(lx, ly, pt, gx, gy, gh, mass, friction=0.5, pad_hue=None):
@@ -215,15 +220,15 @@ CATEGORIES: dict[str, Category] = {c.name: c for c in (
                                   mark=(0.8, 0.8, 0.75)), build_surface, **_W),
     # held pad tools
     Category("dish_sponge", _tool((0.09, 0.11), (0.06, 0.07), (0.025, 0.035), (0.05, 0.07), (0.025, 0.03),
-                                  (0.05, 0.06), (0.04, 0.07), 0.6, pad_hue=(0.12, 0.35)), build_pad_tool, **_T),
+                                  (0.06, 0.07), (0.04, 0.07), 0.4, pad_hue=(0.12, 0.35)), build_pad_tool, **_T),
     Category("towel", _tool((0.1, 0.13), (0.07, 0.09), (0.012, 0.018), (0.07, 0.09), (0.025, 0.035),
-                            (0.05, 0.06), (0.06, 0.1), 0.7), build_pad_tool, **_T),
+                            (0.06, 0.07), (0.06, 0.1), 0.5), build_pad_tool, **_T),
     Category("duster", _tool((0.12, 0.15), (0.05, 0.065), (0.025, 0.035), (0.02, 0.03), (0.02, 0.025),
                              (0.07, 0.09), (0.05, 0.08), 0.4, pad_hue=(0.0, 1.0)), build_pad_tool, **_T),
     Category("dust_brush", _tool((0.1, 0.13), (0.045, 0.06), (0.02, 0.028), (0.08, 0.11), (0.02, 0.025),
-                                 (0.05, 0.06), (0.08, 0.12), 0.4), build_pad_tool, **_T),
+                                 (0.06, 0.07), (0.08, 0.12), 0.4), build_pad_tool, **_T),
     Category("board_eraser", _tool((0.12, 0.15), (0.05, 0.06), (0.012, 0.016), (0.1, 0.13), (0.028, 0.035),
-                                   (0.045, 0.055), (0.06, 0.09), 0.5, pad_hue=(0.55, 0.7)), build_pad_tool, **_T),
+                                   (0.06, 0.065), (0.06, 0.09), 0.5, pad_hue=(0.55, 0.7)), build_pad_tool, **_T),
     Category("iron", _tool((0.19, 0.23), (0.09, 0.11), (0.025, 0.03), (0.12, 0.15), (0.025, 0.03),
                            (0.06, 0.07), (0.6, 0.9), 0.25), build_pad_tool, **_T),
 )}

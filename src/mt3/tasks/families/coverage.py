@@ -25,7 +25,10 @@ CELL = 0.015          # m, nominal cell side
 HULL_TOL = 0.002      # m a cell centre may lie outside the contact hull
 COVERED = 0.7         # share of the region's cells the patch must have covered
 OVERSHOOT = 0.005     # m the demonstration's pad edge passes beyond the region's edge
-LAP = 0.8             # stroke spacing as a share of the pad's swath
+LAP = 0.6             # stroke spacing as a share of the pad's swath
+#: m each further stroke goes deeper (up to MAX_DEEPER): a pressed tool creeps up in the 2F-85's
+#: fingers until the push is gone, so the demonstrator presses harder stroke by stroke.
+DEEPER, MAX_DEEPER = 0.0015, 0.006
 
 
 def hull(points: np.ndarray) -> np.ndarray:
@@ -142,9 +145,12 @@ class Coverage(Monitor):
 def raster(p, tool, depth: float, speed: float, work_grasp: np.ndarray):
     """Keyframes that sweep the held pad tool over the region: its long side (lx) across the
     strokes (along region y), strokes along region x, rows LAP x lx apart, the pad's face `depth` m
-    below the top (negative: above it) and its edges OVERSHOOT past the region's edges."""
+    below the top (negative: above it) and its edges OVERSHOOT past the region's edges. It starts
+    6 cm over the region's centre; every further stroke goes DEEPER (see there)."""
     lo, hi = p.region
-    turn = so3.exp(np.array([0.0, 0.0, np.pi / 2]))          # pad x along region y
+    # pad x along region -y: the fingers then close along the target's +x, which faces away from
+    # the robot (targets are turned by at most +-45 deg), the wrist's comfortable side
+    turn = so3.exp(np.array([0.0, 0.0, -np.pi / 2]))
     half = np.array([tool.ly, tool.lx]) / 2 - OVERSHOOT      # the pad centre's inset from the edges
     a, b = lo + half, hi - half
     xs = (a[0], b[0]) if a[0] < b[0] else ((lo[0] + hi[0]) / 2,) * 2
@@ -157,10 +163,12 @@ def raster(p, tool, depth: float, speed: float, work_grasp: np.ndarray):
     def at(x, y, zz):
         return se3.make(turn, np.array([x, y, zz]))
 
-    poses, speeds = [at(xs[0], rows[0], z + 0.06), at(xs[0], rows[0], z + 0.01)], [FAST, FAST]
+    mid = (lo + hi) / 2   # start over the region's centre: the start pose must be reachable
+    poses, speeds = [at(mid[0], mid[1], z + 0.06), at(xs[0], rows[0], z + 0.01)], [FAST, FAST]
     for k, y in enumerate(rows):
         x0, x1 = (xs[0], xs[1]) if k % 2 == 0 else (xs[1], xs[0])
-        poses += [at(x0, y, z), at(x1, y, z)]
+        zk = z - min(k * DEEPER, MAX_DEEPER)
+        poses += [at(x0, y, zk), at(x1, y, zk)]
         speeds += [SLOW, speed]
     poses.append(at(poses[-1][0, 3], poses[-1][1, 3], z + 0.06))
     speeds.append(FAST)

@@ -14,7 +14,7 @@ from mt3.tasks.families.common import monitor_reached
 from mt3.tasks.families.coverage import COVERED, Coverage, raster
 from mt3.tasks.family import Family
 
-PRESS = 0.004         # m the demonstration's sole goes below the cloth's top
+PRESS = 0.006         # m the demonstration's sole goes below the cloth's top
 PRESS_FORCE = 4.0     # N of total normal force that counts as pressing
 STROKE = 0.06         # m/s
 

@@ -14,7 +14,7 @@ from mt3.tasks.families.common import monitor_reached
 from mt3.tasks.families.coverage import COVERED, Coverage, raster
 from mt3.tasks.family import Family
 
-PRESS, BRUSH = 0.003, 0.0015     # m the demonstration's pad face goes below the top
+PRESS, BRUSH = 0.005, 0.004     # m the demonstration's pad face goes below the top
 STROKE = 0.07                    # m/s along a stroke
 
 
