@@ -56,13 +56,8 @@ def test_grid_marks_the_cells_under_a_patch_a_line_and_a_point():
 
 # ------------------------------------------------------------------ near misses
 def hover(keys, p, tool):
-    """Every keyframe at least 1 cm over the pad touching the top: it never touches the region."""
-    out = []
-    for k in keys:
-        T = k.T_obj_ee.copy()
-        T[2, 3] = max(T[2, 3], p.top_height + tool.work_grasp[2, 3] + 0.01)
-        out.append(dataclasses.replace(k, T_obj_ee=T))
-    return out
+    """Every keyframe 1 cm over the tool's face touching the top: it never touches the region."""
+    return lifted(0.01)(keys, p, tool)
 
 
 def half_strokes(keys, p, tool):
@@ -86,15 +81,27 @@ def test_coverage_needs_contact_over_the_whole_region(name):
     assert not ok and 0.3 < ep.task.context(ep.world).monitor.fraction < COVERED
 
 
-def test_iron_needs_pressing_not_just_touching():
-    def resting(keys, p, iron):   # the sole's face held exactly at the cloth's top: touching, not pressing
+def lifted(dz: float):
+    """Every keyframe at least `dz` over the tool's face touching the top."""
+    def edit(keys, p, tool):
         out = []
         for k in keys:
             T = k.T_obj_ee.copy()
-            T[2, 3] = max(T[2, 3], p.top_height + iron.work_grasp[2, 3])
+            T[2, 3] = max(T[2, 3], p.top_height + tool.work_grasp[2, 3] + dz)
             out.append(dataclasses.replace(k, T_obj_ee=T))
         return out
+    return edit
 
-    ep, ok = rollout("iron shirt", resting)
+
+def test_iron_lifted_3_mm_irons_nothing():
+    ep, ok = rollout("iron shirt", lifted(0.003))
+    assert not ok and ep.task.context(ep.world).monitor.fraction < 0.1
+
+
+def test_iron_counts_only_while_pressing(monkeypatch):
+    from mt3.tasks.families import iron
+
+    monkeypatch.setattr(iron.Pressing, "min_force", 1e4)   # no press is this hard: nothing counts
+    ep, ok = rollout("iron shirt")
     m = ep.task.context(ep.world).monitor
-    assert not ok and m.fraction < COVERED
+    assert not ok and m.fraction == 0.0 and m.peak_force >= iron.PRESS_FORCE
