@@ -10,7 +10,7 @@ import numpy as np
 
 from mt3.sim.objects import (articulated_library, bowl, button, distractors, drawer, mug, peg, rigid_library,
                               shape_sorter, special_library)
-from mt3.sim.objects import cloth, surface_library
+from mt3.sim.objects import surface_library
 from mt3.sim.objects.base import Category, ObjectInstance, instance_rng, lookup, split_of
 
 CORE: dict[str, Category] = {
@@ -26,7 +26,7 @@ CORE: dict[str, Category] = {
 #: Every category: the core six, the rigid library and the articulated library.
 CATEGORIES: dict[str, Category] = {**CORE, **rigid_library.CATEGORIES, **articulated_library.CATEGORIES,
                                    **special_library.CATEGORIES, **shape_sorter.CATEGORIES,
-                                   **surface_library.CATEGORIES, **cloth.CATEGORIES}
+                                   **surface_library.CATEGORIES}
 
 
 def builder_for(category: str):

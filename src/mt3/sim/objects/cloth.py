@@ -1,5 +1,12 @@
 """Cloth lying flat: a MuJoCo flex (a 2-D grid of vertex bodies on slide joints, triangles between
-them, edge lengths held by a flex equality): registry `CATEGORIES`.
+them, edge lengths held by a flex equality): `CATEGORIES`, NOT registered in `mt3.sim.objects`.
+
+It is the cloth model for fold / unfold, which the benchmark does not ship yet: a corner carried
+over by the 2F-85 (by corner a's loop) lands on the opposite corner within 1 cm, but the flap
+buckles into a 3-4 cm ridge at the crease and drags the two crease corners 5-7 cm, so a "the
+others stay put" predicate fails every scripted fold (see the fam-coverage report). Corner a
+carries a loop (a towel's hanging loop, `TAB`) standing beyond the corner: fingers closing on the
+cloth itself gather it and it snags in the fingers on release.
 
 Object frame: origin on the table under the cloth's centre, z up; the cloth's vertex (i, j)
 (i along x, j along y, `n` x `n` of them, `spacing` m apart) rests at `rest(i, j)`. Vertex k =
@@ -19,11 +26,19 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from mt3.sim.objects.base import SLIDE, SPHERE, Category, add_geom, sample_rgba
+from mt3.sim.objects.base import BOX, SLIDE, SPHERE, Category, add_geom, sample_rgba
 
 RGBA = tuple[float, float, float, float]
 #: The corners by name: index pairs (i, j) on an n x n grid are corner(name, n).
 CORNERS = ("a", "b", "c", "d")
+TAB = (0.035, 0.02, 0.016)   # m: corner a's loop (along the diagonal, across, tall)
+TAB_REACH = TAB[0] / 2       # m from corner a's vertex out to the loop's middle (along -diagonal, xy)
+RADIUS = 0.002               # m, a vertex sphere: half the cloth's thickness
+LOOP_BOTTOM = RADIUS         # m from the loop's bottom up to corner a's vertex
+#: Collision bits: the cloth and its loop touch the table, the gripper and other objects but not
+#: each other (the loop, fixed to corner a, would prop up the folded flap's own cloth).
+FLEX_BITS = dict(contype=2, conaffinity=1)
+LOOP_BITS = dict(contype=4, conaffinity=1)
 EDGE_DAMPING = 0.01   # of the flex's edges (MuJoCo allows no joint damping on flex vertex bodies)   # (0, 0), (n-1, 0), (n-1, n-1), (0, n-1): counter-clockwise from -x -y
 
 
@@ -89,6 +104,11 @@ def build_cloth(body, prefix: str, p: Cloth):
             for a, axis in enumerate(np.eye(3)):
                 jt = v.add_joint()
                 jt.name, jt.type, jt.axis = f"{prefix}v{k}_{'xyz'[a]}", SLIDE, axis
+            if (i, j) == (0, 0):   # corner a's loop: standing on the table beyond the corner
+                add_geom(v, f"{prefix}tab", BOX, (TAB[0] / 2, TAB[1] / 2, TAB[2] / 2),
+                         (-TAB_REACH / np.sqrt(2), -TAB_REACH / np.sqrt(2), TAB[2] / 2 - LOOP_BOTTOM), p.rgba,
+                         quat=(np.cos(np.pi / 8), 0.0, 0.0, np.sin(np.pi / 8)), mass=0.002,
+                         friction=(1.2, 0.01, 0.001), condim=4, **LOOP_BITS)
             names.append(v.name)
     elem = []
     for i in range(p.n - 1):
@@ -105,6 +125,7 @@ def build_cloth(body, prefix: str, p: Cloth):
         f.rgba = np.asarray(p.rgba, float)
         f.friction = np.array([1.5, 0.005, 0.0001])
         f.condim, f.selfcollide = 3, mujoco.mjtFlexSelf.mjFLEXSELF_NONE
+        f.contype, f.conaffinity = FLEX_BITS["contype"], FLEX_BITS["conaffinity"]
         f.edgedamping = EDGE_DAMPING
         eq = spec.add_equality()
         eq.type, eq.name1 = mujoco.mjtEq.mjEQ_FLEX, f.name
@@ -121,6 +142,6 @@ def _cloth(n, spacing, radius, density):
 
 
 CATEGORIES: dict[str, Category] = {c.name: c for c in (
-    Category("cloth", _cloth(7, (0.027, 0.03), (0.005, 0.006), 0.6), build_cloth, free=False),
-    Category("napkin", _cloth(5, (0.045, 0.05), (0.005, 0.006), 0.5), build_cloth, free=False),
+    Category("cloth", _cloth(7, (0.027, 0.03), (RADIUS, RADIUS), 0.6), build_cloth, free=False),
+    Category("napkin", _cloth(7, (0.03, 0.034), (RADIUS, RADIUS), 0.5), build_cloth, free=False),
 )}
