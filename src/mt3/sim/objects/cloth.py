@@ -29,7 +29,7 @@ import numpy as np
 from mt3.sim.objects.base import BOX, SLIDE, SPHERE, Category, add_geom, sample_rgba
 
 RGBA = tuple[float, float, float, float]
-#: The corners by name: index pairs (i, j) on an n x n grid are corner(name, n).
+#: The corners by name (`Cloth.corner`): (0, 0), (n-1, 0), (n-1, n-1), (0, n-1), counter-clockwise from -x -y.
 CORNERS = ("a", "b", "c", "d")
 TAB = (0.035, 0.02, 0.016)   # m: corner a's loop (along the diagonal, across, tall)
 TAB_REACH = TAB[0] / 2       # m from corner a's vertex out to the loop's middle (along -diagonal, xy)
@@ -39,7 +39,7 @@ LOOP_BOTTOM = RADIUS         # m from the loop's bottom up to corner a's vertex
 #: each other (the loop, fixed to corner a, would prop up the folded flap's own cloth).
 FLEX_BITS = dict(contype=2, conaffinity=1)
 LOOP_BITS = dict(contype=4, conaffinity=1)
-EDGE_DAMPING = 0.01   # of the flex's edges (MuJoCo allows no joint damping on flex vertex bodies)   # (0, 0), (n-1, 0), (n-1, n-1), (0, n-1): counter-clockwise from -x -y
+EDGE_DAMPING = 0.01   # of the flex's edges (MuJoCo allows no joint damping on flex vertex bodies)
 
 
 def _u(rng, lo, hi) -> float:

@@ -107,12 +107,14 @@ def build_surface(body, prefix: str, p: Surface) -> None:
     if p.kind == "tray" and p.rim:
         w, hz = 0.006, p.top_height + p.rim / 2
         for k, s in enumerate((1, -1)):
-            add_geom(body, f"{prefix}rim_x{k}", BOX, (w / 2, p.sy / 2, p.rim / 2), (s * (p.sx / 2 - w / 2), 0, hz), p.rgba)
-            add_geom(body, f"{prefix}rim_y{k}", BOX, (p.sx / 2, w / 2, p.rim / 2), (0, s * (p.sy / 2 - w / 2), hz), p.rgba)
+            add_geom(body, f"{prefix}rim_x{k}", BOX, (w / 2, p.sy / 2, p.rim / 2), (s * (p.sx / 2 - w / 2), 0, hz),
+                     p.rgba)
+            add_geom(body, f"{prefix}rim_y{k}", BOX, (p.sx / 2, w / 2, p.rim / 2), (0, s * (p.sy / 2 - w / 2), hz),
+                     p.rgba)
     if p.kind == "shelf":
         for k, s in enumerate((1, -1)):
-            add_geom(body, f"{prefix}leg{k}", BOX, (p.sx / 2, 0.008, p.lift / 2), (0, s * (p.sy / 2 - 0.008), p.lift / 2),
-                     p.rgba)
+            add_geom(body, f"{prefix}leg{k}", BOX, (p.sx / 2, 0.008, p.lift / 2),
+                     (0, s * (p.sy / 2 - 0.008), p.lift / 2), p.rgba)
     if p.kind == "garment" and p.sleeve:
         for k, s in enumerate((1, -1)):
             add_geom(body, f"{prefix}sleeve{k}", BOX, (0.3 * p.sx / 2, p.sleeve / 2, p.thick / 2),
@@ -211,6 +213,8 @@ CATEGORIES: dict[str, Category] = {c.name: c for c in (
                                lift=(0.08, 0.14), mark=(0.55, 0.5, 0.45)), build_surface, **_W),
     Category("whiteboard", _surface("board", (0.22, 0.28), (0.3, 0.38), (0.01, 0.015), (0.03, 0.04),
                                     mark=(0.15, 0.2, 0.55)), build_surface, **_W),
+    Category("chest_of_drawers", _surface("shelf", (0.22, 0.26), (0.3, 0.36), (0.018, 0.022), (0.02, 0.03),
+                                          lift=(0.14, 0.18), mark=(0.55, 0.5, 0.45)), build_surface, **_W),
     # iron targets (garments laid flat)
     Category("shirt", _surface("garment", (0.26, 0.32), (0.2, 0.24), (GARMENT_T, GARMENT_T), (0.01, 0.02),
                                sleeve=(0.05, 0.07), mark=(0.8, 0.8, 0.75)), build_surface, **_W),
@@ -218,6 +222,8 @@ CATEGORIES: dict[str, Category] = {c.name: c for c in (
                                 mark=(0.8, 0.8, 0.75)), build_surface, **_W),
     Category("trousers", _surface("garment", (0.32, 0.38), (0.16, 0.2), (GARMENT_T, GARMENT_T), (0.01, 0.02),
                                   mark=(0.8, 0.8, 0.75)), build_surface, **_W),
+    Category("hand_towel", _surface("garment", (0.3, 0.36), (0.2, 0.24), (GARMENT_T, GARMENT_T), (0.01, 0.02),
+                                    mark=(0.8, 0.8, 0.75)), build_surface, **_W),
     # held pad tools
     Category("dish_sponge", _tool((0.09, 0.11), (0.06, 0.07), (0.025, 0.035), (0.05, 0.07), (0.025, 0.03),
                                   (0.06, 0.07), (0.04, 0.07), 0.4, pad_hue=(0.12, 0.35)), build_pad_tool, **_T),

@@ -13,12 +13,11 @@ single point the cell it lies in -- marks every cell whose centre it contains as
 """
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
-import mujoco
-
 from mt3.geometry import se3, so3
-from mt3.tasks.families.common import Monitor, carry, rel
+from mt3.tasks.families.common import Monitor, carry
 from mt3.tasks.family import FAST, SLOW
 
 CELL = 0.015          # m, nominal cell side
@@ -125,8 +124,9 @@ class Coverage(Monitor):
         d, n = world.data, world.data.ncon
         if n == 0:
             return
-        g = d.contact.geom[:n]
-        hit = ((g[:, 0] == geom) & tool[g[:, 1]]) | ((g[:, 1] == geom) & tool[g[:, 0]])
+        g = d.contact.geom[:n]             # -1: a flex's side, never the tool
+        hit = (((g[:, 0] == geom) & (g[:, 1] >= 0) & tool[g[:, 1]])
+               | ((g[:, 1] == geom) & (g[:, 0] >= 0) & tool[g[:, 0]]))
         idx = np.flatnonzero(hit)
         if not len(idx):
             return

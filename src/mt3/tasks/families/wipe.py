@@ -43,6 +43,7 @@ FAMILIES = (
            monitor=WipeCoverage, **_TOOL),
     Family("dust", "dust", dust_demo, monitor_reached("fraction", COVERED),
            ("dust the {target} with the {secondary}", "use the {secondary} to dust the {target}",
-            "brush the dust off the {target} with the {secondary}", "clean the dust from the {target} with the {secondary}"),
+            "brush the dust off the {target} with the {secondary}",
+            "clean the dust from the {target} with the {secondary}"),
            monitor=DustCoverage, **_TOOL),
 )
