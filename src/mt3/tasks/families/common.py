@@ -102,6 +102,25 @@ class Monitor:
         raise NotImplementedError
 
 
+class TurnSpan:
+    """The largest angle span (rad) turned through within one continuous stay: `add(angle)` per sample
+    (unwrapped across +-pi), `add(None)` when outside, which ends the stay."""
+
+    def __init__(self):
+        self.best = 0.0
+        self.angle = self.lo = self.hi = None
+
+    def add(self, angle: float | None) -> None:
+        if angle is None:
+            self.angle = None
+        elif self.angle is None:
+            self.angle = self.lo = self.hi = float(angle)
+        else:
+            self.angle += (float(angle) - self.angle + np.pi) % (2 * np.pi) - np.pi
+            self.lo, self.hi = min(self.lo, self.angle), max(self.hi, self.angle)
+            self.best = max(self.best, self.hi - self.lo)
+
+
 def monitor_reached(attr: str, threshold: float):
     """A success predicate: the episode's monitor's `attr` (cycles, best dwell, passes, ...) reached `threshold`."""
     def success(world, ctx) -> bool:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from mt3.geometry import se3, so3
-from mt3.tasks.families.common import Monitor, carry, monitor_reached, rel, upright
+from mt3.tasks.families.common import Monitor, TurnSpan, carry, monitor_reached, rel, upright
 from mt3.tasks.family import FAST, Family
 
 INSERT = 0.015                 # m the tip must be below the hole's top
@@ -23,24 +23,18 @@ DEMO_DEPTH, DEMO_TURN, STEP = 0.022, np.deg2rad(225.0), np.deg2rad(45.0)
 class TurnInHole(Monitor):
     def __init__(self, ctx):
         super().__init__(ctx)
-        self.best = 0.0
-        self.angle = self.lo = self.hi = None
+        self.span = TurnSpan()
+
+    @property
+    def best(self) -> float:
+        return self.span.best
 
     def update(self, world) -> None:
         s = self.ctx.params
         T = rel(world, self.ctx.target, world.object_pose(self.ctx.secondary)) @ self.ctx.secondary_params.work
         tip = T[:3, 3]
         inside = (tip[2] <= s.height - INSERT and np.hypot(tip[0], tip[1]) <= s.hole_r and upright(T, 15.0))
-        if not inside:
-            self.angle = None
-            return
-        a = float(np.arctan2(T[1, 0], T[0, 0]))
-        if self.angle is None:
-            self.angle = self.lo = self.hi = a
-            return
-        self.angle += (a - self.angle + np.pi) % (2 * np.pi) - np.pi   # unwrap
-        self.lo, self.hi = min(self.lo, self.angle), max(self.hi, self.angle)
-        self.best = max(self.best, self.hi - self.lo)
+        self.span.add(float(np.arctan2(T[1, 0], T[0, 0])) if inside else None)
 
 
 def demo(s, pencil, _skill=None):
