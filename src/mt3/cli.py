@@ -387,7 +387,11 @@ def train(
     method: Optional[str] = typer.Option(None, help="BC method to train: mtact, bc-bc, bc-ret, ret-bc."),
     store: Optional[Path] = typer.Option(None, help="DemoStore with the demonstrations."),
     out: Optional[Path] = typer.Option(None, help="Checkpoint directory (give it to `mt3 bench --checkpoint METHOD=DIR`)."),
-    steps: Optional[int] = typer.Option(None, help="Gradient steps per policy (default: BCConfig.steps)."),
+    steps: Optional[int] = typer.Option(None, help="Gradient steps per policy (default: BCConfig.steps); with --epochs, the cap."),
+    epochs: Optional[float] = typer.Option(None, help="Budget in passes over the training samples (scales with the data)."),
+    val_fraction: Optional[float] = typer.Option(None, help="Demos held out for validation; the best validated weights are kept."),
+    patience: Optional[int] = typer.Option(None, help="Stop after this many validations without improvement (0: never)."),
+    size: Optional[str] = typer.Option(None, help="Network preset: tiny, cpu (default) or act (ACT's sizes, a GPU's)."),
     trajectories_per_demo: Optional[int] = typer.Option(None, help="Synthetic alignment trajectories per demo (paper: 1,000)."),
     device: Optional[str] = typer.Option(None, help="cpu or cuda (default: cuda when available)."),
     resume: bool = typer.Option(True, help="Resume from the checkpoint in --out if there is one."),
@@ -402,9 +406,12 @@ def train(
     from mt3.policies.bc.config import BCConfig
     from mt3.policies.bc.train import train as train_bc
 
-    overrides = {k: v for k, v in {"steps": steps, "trajectories_per_demo": trajectories_per_demo}.items() if v is not None}
+    overrides = {k: v for k, v in {"steps": steps, "epochs": epochs, "val_fraction": val_fraction, "patience": patience,
+                                   "trajectories_per_demo": trajectories_per_demo}.items() if v is not None}
     try:
-        path = train_bc(method, DemoStore(store, create=False), out, BCConfig(**overrides), resume=resume, device=device)
+        config = BCConfig(**overrides)
+        config = config.sized(size) if size else config
+        path = train_bc(method, DemoStore(store, create=False), out, config, resume=resume, device=device)
     except MT3Error as exc:
         _fail(exc)
     console.print(f"[green]trained[/green] {method} -> {path}; evaluate with: mt3 bench --methods mt3,{method} --checkpoint {method}={path}")

@@ -7,6 +7,7 @@ the augmentation, the network and the optimiser. Defaults are the small CPU reci
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any, Literal
@@ -88,7 +89,13 @@ class BCConfig:
     lr: float = 3e-4
     weight_decay: float = 1e-4
     batch_size: int = 32
-    steps: int = 2000
+    steps: int = 2000  # the budget when `epochs` is None, else its cap
+    # the budget in passes over the training samples: ceil(epochs x samples / batch_size) steps (at most `steps`),
+    # so it scales with the data; None: a fixed `steps`
+    epochs: float | None = None
+    val_fraction: float = 0.0  # demos held out for validation (>= 1 when > 0 and >= 2 demos; 0: none)
+    eval_every: int = 100  # steps between validation losses (the best weights are kept)
+    patience: int = 0  # stop after this many validations without improvement (0: train the whole budget)
     grad_clip: float = 5.0
     seed: int = 0
     log_every: int = 25
@@ -106,6 +113,10 @@ class BCConfig:
                 raise ConfigError(f"BCConfig.{name} must be > 0, got {getattr(self, name)!r}")
         if self.trajectories_per_demo < 0:
             raise ConfigError("BCConfig.trajectories_per_demo must be >= 0")
+        if self.epochs is not None and not self.epochs > 0:
+            raise ConfigError(f"BCConfig.epochs must be > 0 (or None for a fixed number of steps), got {self.epochs}")
+        if not 0.0 <= self.val_fraction < 1.0 or self.eval_every < 1 or self.patience < 0:
+            raise ConfigError("BCConfig needs 0 <= val_fraction < 1, eval_every >= 1 and patience >= 0")
         if self.d_model % self.n_heads:
             raise ConfigError(f"BCConfig.d_model={self.d_model} must be divisible by n_heads={self.n_heads}")
         if not 0 <= self.n_drop_clusters < self.n_clusters:
@@ -155,4 +166,30 @@ class BCConfig:
 
     def replace(self, **changes: Any) -> BCConfig:
         return BCConfig.from_dict({**self.to_dict(), **changes})
+
+    def budget(self, n_samples: int) -> int:
+        """Training steps for `n_samples` samples: `steps`, or with `epochs` that many passes (capped by `steps`)."""
+        if self.epochs is None:
+            return self.steps
+        return int(min(self.steps, max(1, math.ceil(self.epochs * n_samples / self.batch_size))))
+
+    def sized(self, size: str) -> BCConfig:
+        """This recipe with the network of a `MODEL_SIZES` preset (tiny, cpu, act)."""
+        if size not in MODEL_SIZES:
+            raise ConfigError(f"unknown BC model size {size!r}; choose from {', '.join(MODEL_SIZES)}")
+        return self.replace(**MODEL_SIZES[size])
+
+
+#: Network presets per data regime: "tiny" for a handful of demos and tests, "cpu" (the defaults) for the
+#: quick suite on a laptop, "act" ACT's own transformer sizes (MT-ACT+ builds on ACT; a GPU's).
+MODEL_SIZES: dict[str, dict[str, Any]] = {
+    "tiny": dict(d_model=64, n_heads=4, enc_layers=1, dec_layers=1, dim_feedforward=128, latent_dim=8, n_points=256,
+                 pointnet={"sa_npoints": [32, 8], "sa_radii": [0.05, 0.15], "sa_nsamples": [16, 16],
+                           "sa_mlps": [[16, 32], [32, 64]], "global_dim": 64}),
+    "cpu": dict(d_model=128, n_heads=4, enc_layers=2, dec_layers=1, dim_feedforward=256, latent_dim=16, n_points=256,
+                pointnet=_default_pointnet()),
+    "act": dict(d_model=512, n_heads=8, enc_layers=4, dec_layers=7, dim_feedforward=3200, latent_dim=32, n_points=1024,
+                pointnet={"sa_npoints": [512, 128], "sa_radii": [0.02, 0.08], "sa_nsamples": [32, 64],
+                          "sa_mlps": [[64, 64, 128], [128, 128, 256]], "global_dim": 512}),
+}
 

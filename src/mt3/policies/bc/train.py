@@ -28,7 +28,8 @@ from mt3.policies.bc.dataset import BCDataset, DemoSource
 from mt3.policies.bc.model import LOSS_TERMS, BCModel
 
 METHOD_FILE = "method.json"
-CSV_FIELDS = ("step", "total", *LOSS_TERMS, "kl", "lr", "elapsed_s")
+CSV_FIELDS = ("step", "total", *LOSS_TERMS, "kl", "lr", "elapsed_s", "val")
+VAL_SAMPLES = 512   # held-out samples scored per validation (a fixed draw)
 
 
 def default_device() -> torch.device:
@@ -52,12 +53,44 @@ def build_dataset(sources: Sequence[DemoSource], config: BCConfig, embedder: Any
     return BCDataset(sources, config, emb, texts, np.random.default_rng(seed))
 
 
-def _lr(config: BCConfig, step: int) -> float:
-    warmup = min(100, config.steps // 10)
+def split_demos(sources: Sequence[DemoSource], fraction: float, seed: int) -> tuple[list[DemoSource], list[DemoSource]]:
+    """(training, validation) demos: `fraction` of them held out (at least one when fraction > 0 and there
+    are >= 2), a seeded draw spread over the skills (every skill keeps a training demo)."""
+    sources = list(sources)
+    n_val = 0 if fraction <= 0 or len(sources) < 2 else max(1, int(round(fraction * len(sources))))
+    order = np.random.default_rng(seed).permutation(len(sources))
+    val, kept = [], {s.skill: 0 for s in sources}
+    for i in order:
+        if len(val) >= n_val:
+            break
+        skill = sources[i].skill
+        if sum(s.skill == skill for s in sources) - kept[skill] > 1:   # never the skill's last training demo
+            val.append(int(i))
+            kept[skill] += 1
+    return [s for i, s in enumerate(sources) if i not in val], [sources[i] for i in sorted(val)]
+
+
+def _lr(config: BCConfig, step: int, total: int) -> float:
+    warmup = min(100, total // 10)
     if step < warmup:
         return config.lr * (step + 1) / warmup
-    progress = (step - warmup) / max(1, config.steps - warmup)
+    progress = (step - warmup) / max(1, total - warmup)
     return config.lr * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * progress)))
+
+
+def validation_loss(model: BCModel, val: BCDataset, device: torch.device, seed: int) -> float:
+    """Mean total loss over a fixed draw of up to VAL_SAMPLES held-out samples, without augmentation."""
+    rng = np.random.default_rng(seed)
+    idx = rng.permutation(len(val))[:VAL_SAMPLES]
+    model.eval()
+    total, n = 0.0, 0
+    with torch.no_grad():
+        for start in range(0, len(idx), 64):
+            chunk = idx[start:start + 64]
+            loss, _ = model.loss(_to_device(val.batch(chunk, np.random.default_rng(seed), augment=False), device))
+            total, n = total + float(loss) * len(chunk), n + len(chunk)
+    model.train()
+    return total / max(n, 1)
 
 
 def _to_device(batch: dict[str, np.ndarray], device: torch.device) -> dict[str, torch.Tensor]:
@@ -65,10 +98,14 @@ def _to_device(batch: dict[str, np.ndarray], device: torch.device) -> dict[str, 
 
 
 def train_policy(dataset: BCDataset, out_dir: Path, *, device: torch.device | None = None, resume: bool = True,
-                 progress: bool = True, metadata: dict[str, Any] | None = None, label: str = "") -> BCModel:
-    """Train one BCModel on `dataset` (its config sets steps, batch, lr). Writes `out_dir/last.pt`
-    and `out_dir/loss.csv`; returns the trained model (eval mode, CPU)."""
+                 progress: bool = True, metadata: dict[str, Any] | None = None, label: str = "",
+                 val: BCDataset | None = None) -> BCModel:
+    """Train one BCModel on `dataset` (its config sets the budget `config.budget(len(dataset))`, batch, lr).
+    With `val` (held-out demos' samples) the validation loss is logged every `eval_every` steps, the best
+    weights are kept (`out_dir/best.pt`) and returned, and training stops after `patience` validations
+    without improvement. Writes `out_dir/last.pt` and `out_dir/loss.csv`; returns the model (eval mode, CPU)."""
     config = dataset.config
+    total = config.budget(len(dataset))
     device = device or default_device()
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(config.seed)
@@ -79,23 +116,24 @@ def train_policy(dataset: BCDataset, out_dir: Path, *, device: torch.device | No
     model.history_norm.fit(raw_history)
     model.to(device)
     optim = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
-    step = 0
-    state_path, csv_path = out_dir / "last.pt", out_dir / "loss.csv"
+    step, best = 0, {"loss": math.inf, "step": 0, "since": 0}
+    state_path, csv_path, best_path = out_dir / "last.pt", out_dir / "loss.csv", out_dir / "best.pt"
     if resume and state_path.is_file():
-        step = _load_state(state_path, model, optim, rng, config)
+        step, best = _load_state(state_path, model, optim, rng, config)
         _truncate_log(csv_path, step)
-    elif csv_path.exists():
-        csv_path.unlink()
+    else:
+        csv_path.unlink(missing_ok=True)
+        best_path.unlink(missing_ok=True)
     new_csv = not csv_path.exists()
     t0 = time.perf_counter()
     with csv_path.open("a", newline="") as fh, _progress(progress) as bar:
         writer = csv.DictWriter(fh, fieldnames=CSV_FIELDS)
         if new_csv:
             writer.writeheader()
-        task = bar.add_task(label or config.phase, total=config.steps, completed=step, loss="") if bar else None
+        task = bar.add_task(label or config.phase, total=total, completed=step, loss="") if bar else None
         model.train()
-        while step < config.steps:
-            lr = _lr(config, step)
+        while step < total and not (val is not None and config.patience and best["since"] >= config.patience):
+            lr = _lr(config, step, total)
             for group in optim.param_groups:
                 group["lr"] = lr
             idx = rng.integers(0, len(dataset), size=config.batch_size)
@@ -107,14 +145,26 @@ def train_policy(dataset: BCDataset, out_dir: Path, *, device: torch.device | No
             step += 1
             if not math.isfinite(logs["total"]):
                 raise ModelError(f"BC training diverged at step {step} (loss {logs['total']}); lower lr")
-            if step % config.log_every == 0 or step == config.steps:
+            row = {}
+            if val is not None and (step % config.eval_every == 0 or step == total):
+                row["val"] = round(validation_loss(model, val, device, config.seed), 6)
+                if row["val"] < best["loss"]:
+                    best = {"loss": row["val"], "step": step, "since": 0}
+                    torch.save(model.state_dict(), best_path)
+                else:
+                    best["since"] += 1
+            if row or step % config.log_every == 0 or step == total:
                 writer.writerow({"step": step, **{k: round(logs[k], 6) for k in ("total", *LOSS_TERMS, "kl")},
-                                 "lr": lr, "elapsed_s": round(time.perf_counter() - t0, 2)})
+                                 "lr": lr, "elapsed_s": round(time.perf_counter() - t0, 2), **row})
                 fh.flush()
-            if step % config.checkpoint_every == 0 or step == config.steps:
-                _save_state(state_path, model, optim, rng, step, metadata)
+            if step % config.checkpoint_every == 0 or step == total or row:
+                _save_state(state_path, model, optim, rng, step, metadata, best)
             if bar is not None:
                 bar.update(task, completed=step, loss=f"{logs['total']:.3f}")
+    if val is not None and best_path.is_file():   # the best validated weights, not the last
+        model.load_state_dict(torch.load(best_path, map_location=device, weights_only=True))
+    model.training_summary = {"steps": step, "budget": total, "best_step": best["step"],
+                              "best_val": best["loss"] if math.isfinite(best["loss"]) else None}
     return model.cpu().eval()
 
 
@@ -142,16 +192,17 @@ def _progress(enabled: bool):
 
 
 def _save_state(path: Path, model: BCModel, optim: torch.optim.Optimizer, rng: np.random.Generator,
-                step: int, metadata: dict[str, Any] | None) -> None:
+                step: int, metadata: dict[str, Any] | None, best: dict[str, Any]) -> None:
     payload = {"step": step, "config": json.dumps(model.config.to_dict()), "model": model.state_dict(),
                "optim": optim.state_dict(), "rng": json.dumps(rng.bit_generator.state),
-               "torch_rng": torch.get_rng_state(), "metadata": json.dumps(metadata or {})}
+               "torch_rng": torch.get_rng_state(), "metadata": json.dumps(metadata or {}), "best": json.dumps(best)}
     tmp = path.with_suffix(".tmp")
     torch.save(payload, tmp)
     tmp.replace(path)
 
 
-RESUME_FREE_KEYS = ("steps", "log_every", "checkpoint_every")  # may change between runs (e.g. train longer)
+# may change between runs (e.g. train longer)
+RESUME_FREE_KEYS = ("steps", "epochs", "patience", "log_every", "checkpoint_every")
 
 
 def _resumable(config: dict[str, Any]) -> dict[str, Any]:
@@ -159,7 +210,7 @@ def _resumable(config: dict[str, Any]) -> dict[str, Any]:
 
 
 def _load_state(path: Path, model: BCModel, optim: torch.optim.Optimizer, rng: np.random.Generator,
-                config: BCConfig) -> int:
+                config: BCConfig) -> tuple[int, dict[str, Any]]:
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:
@@ -170,7 +221,8 @@ def _load_state(path: Path, model: BCModel, optim: torch.optim.Optimizer, rng: n
     optim.load_state_dict(payload["optim"])
     rng.bit_generator.state = json.loads(payload["rng"])
     torch.set_rng_state(payload["torch_rng"])
-    return int(payload["step"])
+    best = json.loads(payload.get("best", "null")) or {"loss": math.inf, "step": 0, "since": 0}
+    return int(payload["step"]), best
 
 
 def _skill_info(sources: Sequence[DemoSource]) -> tuple[dict[str, str], dict[str, list[str]]]:
@@ -210,13 +262,16 @@ def train_methods(methods: Sequence[str], store: Any, root: str | Path, config: 
     skills, descriptions = _skill_info(sources)
     dev = torch.device(device) if device is not None else default_device()
     phases = list(dict.fromkeys(p for m in methods for p in METHOD_PHASES[m].values()))
+    train_sources, val_sources = split_demos(sources, base.val_fraction, base.seed)
     for phase in phases:
         cfg = base.replace(phase=phase)
-        meta = {"phase": phase, "n_demos": len(sources), "skills": skills}
-        dataset = build_dataset(sources, cfg, embedder, cfg.seed)
+        meta = {"phase": phase, "n_demos": len(train_sources), "n_val_demos": len(val_sources), "skills": skills}
+        dataset = build_dataset(train_sources, cfg, embedder, cfg.seed)
+        val = build_dataset(val_sources, cfg, embedder, cfg.seed + 1) if val_sources else None
         model = train_policy(dataset, root / "policies" / phase, device=dev, resume=resume, progress=progress,
-                             metadata=meta, label=f"{phase} ({len(dataset)} samples)")
-        model.save(root / "policies" / f"{phase}.pt", metadata={**meta, "n_samples": len(dataset)})
+                             metadata=meta, label=f"{phase} ({len(dataset)} samples)", val=val)
+        model.save(root / "policies" / f"{phase}.pt",
+                   metadata={**meta, "n_samples": len(dataset), **model.training_summary})
     out: dict[str, Path] = {}
     for method in methods:
         method_dir = root / method
