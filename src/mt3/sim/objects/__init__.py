@@ -10,6 +10,7 @@ import numpy as np
 
 from mt3.sim.objects import (articulated_library, bowl, button, distractors, drawer, mug, particle_library, peg,
                               rigid_library, shape_sorter, special_library, surface_library)
+from mt3.sim.objects import cloth_panels
 from mt3.sim.objects.base import Category, ObjectInstance, instance_rng, lookup, split_of
 
 CORE: dict[str, Category] = {
@@ -25,7 +26,8 @@ CORE: dict[str, Category] = {
 #: Every category: the core six, the rigid, articulated, special, shape-sorter, particle and surface libraries.
 CATEGORIES: dict[str, Category] = {**CORE, **rigid_library.CATEGORIES, **articulated_library.CATEGORIES,
                                    **special_library.CATEGORIES, **shape_sorter.CATEGORIES,
-                                   **particle_library.CATEGORIES, **surface_library.CATEGORIES}
+                                   **particle_library.CATEGORIES, **surface_library.CATEGORIES,
+                                   **cloth_panels.CATEGORIES}
 
 
 def builder_for(category: str):

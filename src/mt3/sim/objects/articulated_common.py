@@ -221,23 +221,30 @@ def build_jointed(body: mujoco.MjsBody, prefix: str, p: Any) -> None:
     zero = np.zeros(3)
     for g in p.base_geoms():
         _add(body, prefix, g, zero)
-    js: JointSpec = p.joint
-    part = body.add_body()
-    part.name = f"{prefix}{p.part_name}"
+    add_part(body, prefix, p.part_name, p.joint, p.part_geoms())
+
+
+def add_part(parent: mujoco.MjsBody, prefix: str, name: str, js: JointSpec, geoms: Iterable[GeomSpec],
+             origin=(0.0, 0.0, 0.0)) -> mujoco.MjsBody:
+    """A child body f"{prefix}{name}" of `parent` on joint `js`, holding `geoms`. Pivot and geoms are
+    in the object frame at joint position 0; `origin`: the object-frame position of `parent`'s origin
+    (a part on a part). The child's origin is the pivot; returns the child."""
+    part = parent.add_body()
+    part.name = f"{prefix}{name}"
     pivot = np.asarray(js.pivot, dtype=float)
-    part.pos = pivot
+    part.pos = pivot - np.asarray(origin, dtype=float)
     if js.ref and js.jtype == HINGE:
         part.quat = quat_axis(js.axis, js.ref)        # built (and starting) at q = ref
     elif js.ref:
-        part.pos = pivot + js.ref * unit(js.axis)
-    for g in p.part_geoms():
+        part.pos = part.pos + js.ref * unit(js.axis)
+    for g in geoms:
         _add(part, prefix, g, pivot)
     j = part.add_joint()
     j.name = f"{prefix}{js.suffix}"
     j.type = js.jtype
     j.axis = unit(js.axis)
     # Hinge angles follow the spec's compiler setting (a bare MjSpec reads them in degrees).
-    k = np.degrees(1.0) if (js.jtype == HINGE and body.compiler.degree) else 1.0
+    k = np.degrees(1.0) if (js.jtype == HINGE and parent.compiler.degree) else 1.0
     j.range = np.asarray(js.range, dtype=float) * k
     j.limited = 1
     j.ref = float(js.ref) * k
@@ -252,7 +259,7 @@ def build_jointed(body: mujoco.MjsBody, prefix: str, p: Any) -> None:
         j.solref_friction = np.asarray(js.solref_friction, dtype=float)
     if js.solimp_friction is not None:
         j.solimp_friction = np.asarray(js.solimp_friction, dtype=float)
+    return part
 
-
-__all__ = ["GeomSpec", "JointSpec", "SweptFootprint", "build_jointed", "footprint_circle", "move_point", "move_pose",
+__all__ = ["GeomSpec", "JointSpec", "SweptFootprint", "add_part", "build_jointed", "footprint_circle", "move_point", "move_pose",
            "move_vector", "rotmat", "swept_points", "topdown_pose", "unit"]
