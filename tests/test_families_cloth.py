@@ -9,6 +9,7 @@ import pytest
 from mt3.sim.objects import CATEGORIES, cloth_panels, make_instance
 from mt3.tasks.episode import make_episode
 from mt3.tasks.families import fold
+from mt3.tasks.family import TIP_BEYOND_TCP
 from mt3.tasks.registry import SKILLS
 from mt3.tasks.suite import SuiteConfig, TaskSuite
 from test_families_rigid import moved, never_open, rollout
@@ -32,6 +33,7 @@ def test_folded_geometry_stacks_the_corners_one_thickness_apart(name):
         assert np.isclose(np.linalg.norm(flat["f" + s] - flat["a" + s]), 2 * p.fold_length)
         assert np.isclose(np.linalg.norm(done["f" + s] - done["a" + s]), p.thickness)
     assert fold.TOL > 5 * p.thickness    # the tolerance is not eaten by the stacking
+    assert cloth_panels.TIP_BEYOND_TCP == TIP_BEYOND_TCP
 
 
 def test_the_cloth_shows_in_the_head_camera_masks():

@@ -12,7 +12,9 @@ x in [0, L] when flat; both y in +-W/2, thickness t (L = `fold_length`, W = `wid
 Joint `{prefix}fold` (rad, axis -y through (0, 0, t), the base's top face): 0 flat, pi folded (the
 flap lies on the base, its free edge over the base's). Dry friction a little above the flap's own
 gravity torque holds the flap at the angle it is laid at (stiff fabric keeps its crease); the
-folded flap rests on the joint's upper limit (panels of one body tree do not collide).
+folded flap rests on the joint's upper limit (panels of one body tree do not collide). The base
+weighs BASE_WEIGHT x the flap, so that friction cannot lift it while the flap turns (a real cloth's
+lower layer is held down by its drape, which a rigid panel lacks).
 Loop: a fin (body `{prefix}tab`, thin along y) beyond the flap's free edge, on joint `{prefix}tab`
 (axis -y through the free edge's mid-plane, range [-pi, 0]): a pinch closing along y holds the fin
 upright while the flap turns under it, as a hand holds a towel's hanging loop.
