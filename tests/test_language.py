@@ -128,12 +128,13 @@ def test_resultative_forms_are_templates() -> None:
 
 
 def test_simulated_commands_reach_their_skill_or_are_refused() -> None:
-    """Among all registered micro skills: each demo's command (the first phrasing) reaches its skill;
+    """Among all registered micro skills, taught with their demos' commands (the first phrasing, as a store
+    gives them): each demo's command reaches its skill;
     of all phrasings, >= 85% do (templates or semantic) and the rest are refused, never misread
     as another skill except between skills of the same object and verb."""
     from mt3.tasks.registry import SKILLS as REGISTRY
 
-    everything = SkillMatcher(list(REGISTRY))
+    everything = SkillMatcher(list(REGISTRY), descriptions={n: [s.description] for n, s in REGISTRY.items()})
     reached = total = 0
     for name, skill in REGISTRY.items():
         assert everything.match(skill.description).skill == name, skill.description

@@ -328,6 +328,16 @@ class DemoStore:
         """Sorted distinct micro skills in the store."""
         return self._fresh_mirror().skills()
 
+    def descriptions(self) -> dict[str, list[str]]:
+        """{micro skill: the distinct descriptions its demos were recorded with}, one scan of two columns."""
+        out: dict[str, list[str]] = {}
+        for rows in self._scan(["skill", "description"], 1024):
+            for row in rows:
+                texts = out.setdefault(row["skill"], [])
+                if row["description"] not in texts:
+                    texts.append(row["description"])
+        return out
+
     def search(self, embedding: np.ndarray, skill: str | None = None, k: int = 5) -> list[tuple[str, float]]:
         """Up to k (id, cosine similarity) of the demos (of `skill` if given) nearest `embedding`, best first.
 

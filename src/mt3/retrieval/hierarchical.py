@@ -49,7 +49,8 @@ class HierarchicalRetriever:
         skills = tuple(sorted(self.store.skills()))
         if self._matcher is None or skills != self._skills:
             nouns = {skill: self.object_name(skill) for skill in skills}
-            self._matcher = SkillMatcher(skills, nouns=nouns, **self.matcher_options)
+            said = self.store.descriptions() if callable(getattr(self.store, "descriptions", None)) else None
+            self._matcher = SkillMatcher(skills, nouns=nouns, **{"descriptions": said, **self.matcher_options})
             self._skills = skills
         return self._matcher
 

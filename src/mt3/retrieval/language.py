@@ -200,8 +200,8 @@ class Match:
 class SkillMatcher:
     """Map commands to one of `known_skills`: template + exact lookup, then a guarded semantic fallback.
 
-    descriptions: optional extra phrasings per skill (for example the demos' descriptions) used by the
-    semantic fallback. threshold: minimum cosine for a semantic match. margin: minimum lead over the
+    descriptions: optional extra phrasings per skill (for example the demos' descriptions): exact
+    matches of their skill (unless two skills share one), and texts for the semantic fallback. threshold: minimum cosine for a semantic match. margin: minimum lead over the
     runner-up skill. embedder: anything with `embed(texts) -> (n, D)` unit rows (default: MiniLM,
     loaded only when a command does not match a template). llm: an `mt3.retrieval.llm.LLMSkillChainer`
     asked instead of the embeddings when no template matches (off by default). nouns: {skill: its target
@@ -240,6 +240,15 @@ class SkillMatcher:
                 noun = (nouns or {}).get(skill)
                 if noun and len(canon.objects) == 1:
                     self._one_object[skill] = (canon.macro, normalise(noun.replace("_", " ")))
+        said: dict[str, set[str]] = {}   # a demo's own command (and its parse) is an exact phrase of its skill
+        for skill in self.skills:
+            for text in (descriptions or {}).get(skill, ()):
+                canon = try_parse(text)
+                for form in {normalise(text), *([canon.skill] if canon else [])}:
+                    said.setdefault(form, set()).add(skill)
+        for form, owners in said.items():
+            if len(owners) == 1 and form not in self._by_norm:   # a phrase two skills were taught with is no exact match
+                self._by_norm[form] = next(iter(owners))
         self._texts: list[tuple[str, str]] = []  # (skill, phrasing)
         for skill in self.skills:
             phrasings = {skill, describe(skill), *(descriptions or {}).get(skill, ())}
