@@ -1,6 +1,5 @@
-"""The particle families (fill, stir, wash; pour and scoop are built but not registered: their
-scripted demonstrations do not pass 9/10 yet): each registered predicate passes its scripted demonstration and
-fails a scripted near miss. Rollouts run without rendering, one scene each."""
+"""The particle families (pour, fill, stir, wash; scoop is built but not registered): each predicate passes its scripted
+demonstration and fails a scripted near miss. Rollouts run without rendering, one scene each."""
 from __future__ import annotations
 
 import dataclasses
@@ -10,7 +9,7 @@ from mt3.sim.objects import CATEGORIES, make_instance, particle_library
 from mt3.sim.stream import Stream
 from mt3.tasks.demonstrator import execute, go_to_start, world_keyframes
 from mt3.tasks.episode import make_episode
-from mt3.tasks.families import FAMILIES, fill, pour, stir, wash  # noqa: F401 (pour.inside)
+from mt3.tasks.families import FAMILIES, fill, pour, stir, wash
 from mt3.tasks.families.common import grain_positions, held_extent
 from mt3.tasks.registry import SKILLS
 from mt3.tasks.suite import SuiteConfig, TaskSuite
@@ -32,20 +31,22 @@ def rollout(name: str, demo=None, scene: int = 0):
 
 def test_families_and_categories_are_registered():
     assert {"pour", "scoop", "fill", "wash", "stir"} <= set(FAMILIES)
-    count = {m: sum(s.macro == m for s in SKILLS.values()) for m in ("fill", "wash", "stir")}
+    count = {m: sum(s.macro == m for s in SKILLS.values()) for m in ("pour", "scoop", "fill", "wash", "stir")}
+    assert count["pour"] >= 3, count
     assert count["fill"] >= 2 and count["wash"] >= 3 and count["stir"] >= 3, count
     for name, cat in particle_library.CATEGORIES.items():
         assert CATEGORIES[name] is cat and cat.n_instances >= 7
-        sizes = {round(make_instance(name, i).params.footprint_radius, 4) for i in range(7)}
+        sizes = {(round(q.footprint_radius, 4), round(q.height, 4)) for q in (make_instance(name, i).params for i in range(7))}
         assert len(sizes) == 7, name     # instances differ
 
 
 def test_filled_containers_hold_their_grains_inside():
-    p = make_instance("cereal_cup", 0).params
-    pts = p.grain_positions
-    assert len(pts) == p.n >= 30
-    assert np.all(np.hypot(pts[:, 0], pts[:, 1]) + p.grain_r <= p.inner_radius)
-    assert np.all(pts[:, 2] - p.grain_r >= p.floor_height)
+    for name in ("cereal_cup", "cereal_carton"):
+        p = make_instance(name, 0).params
+        pts = p.grain_positions
+        assert len(pts) == p.n >= 30, name
+        assert np.all(np.hypot(pts[:, 0], pts[:, 1]) + p.grain_r <= p.inner_radius), name
+        assert np.all(pts[:, 2] - p.grain_r >= p.floor_height), name
 
 
 def test_stream_releases_drops_that_fall_and_drain():
@@ -109,3 +110,25 @@ def test_fill_beside_the_tap_fails():
     ep, ok = rollout("fill bowl with water", demo=lambda p, s, q: fill.demo(
         p, s, q, offset=(held_extent(s) + fill.CLEAR, 0.0, 0.0)))
     assert not ok and _filled(ep) == 0
+
+
+def _poured(ep) -> int:
+    return pour.poured(ep.world, ep.task.context(ep.world))
+
+
+def test_pour_passes_its_demo():
+    ep, ok = rollout("pour from cup into bowl")
+    assert ok and _poured(ep) >= pour.SHARE * ep.task.secondary.params.n
+
+
+def test_pour_beside_the_receptacle_fails():
+    # the lip 4 cm beyond the rim, to the side: the grains land on the table
+    ep, ok = rollout("pour from cup into bowl", demo=lambda p, s, q: pour.demo(
+        p, s, q, offset=(pour.LIP_PAST, p.inner_radius + 0.04, 0.0)))
+    assert not ok and _poured(ep) == 0
+
+
+def test_pour_leaving_the_source_tilted_fails():
+    ep, ok = rollout("pour from cup into bowl", demo=lambda p, s, q: pour.demo(p, s, q, turn_back=False))
+    assert not ok and _poured(ep) >= pour.SHARE * ep.task.secondary.params.n   # poured, but not upright
+

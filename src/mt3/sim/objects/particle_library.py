@@ -29,7 +29,10 @@ from mt3.sim.objects.base import BOX, CAPSULE, CYLINDER, SLIDE, SPHERE, Category
 from mt3.sim.objects.special_library import Held, Pencil, _u, _work_body
 
 RGBA = tuple[float, float, float, float]
-GRAIN_FRICTION = (0.5, 0.005, 0.0001)
+#: Grains slide at 0.3 (cereal, sugar, drops on glazed ware) whatever they touch: their geoms have
+#: priority, so their friction and contact parameters win over the other geom's (MuJoCo otherwise
+#: takes the larger friction: a 0.7 cup wall would hold grains until it tilts 35 deg past vertical).
+GRAIN_FRICTION, GRAIN_PRIORITY = (0.3, 0.005, 0.0001), 1
 GRAIN_GAP = 0.001        # m between lattice neighbours at build time
 #: Stiff grain contacts (time constant 4 ms = 2 physics steps, weighted 10:1 over the other geom's
 #: solref): with the default 20 ms a grain falling at 2 m/s sinks ~4 cm into what it lands on --
@@ -47,7 +50,7 @@ def grain_body(body: mujoco.MjsBody, name: str, pos, radius: float, mass: float,
         j = b.add_joint()
         j.name, j.type, j.axis = f"{name}_{'xyz'[k]}", SLIDE, axis
     g = add_geom(b, name, SPHERE, (radius,), rgba=rgba, mass=mass, friction=GRAIN_FRICTION, condim=3)
-    g.solref, g.solmix = GRAIN_SOLREF, GRAIN_SOLMIX
+    g.solref, g.solmix, g.priority = GRAIN_SOLREF, GRAIN_SOLMIX, GRAIN_PRIORITY
     if parked:
         b.gravcomp = 1.0
         g.contype = g.conaffinity = 0
@@ -56,16 +59,19 @@ def grain_body(body: mujoco.MjsBody, name: str, pos, radius: float, mass: float,
 
 def lattice(n: int, radius: float, r_free: float, z0: float) -> np.ndarray:
     """(n, 3) grain centres: square-lattice layers in the disc of radius `r_free` (less one grain),
-    from z0 (the inner floor) up."""
+    from z0 (the inner floor) up; odd layers are shifted by half a step (they nest in the hollows
+    of the layer below) and keep only their points inside the disc."""
     step = 2 * radius + GRAIN_GAP
     lim = r_free - radius - GRAIN_GAP
-    k = np.arange(-int(lim / step), int(lim / step) + 1) * step
-    xy = np.array([(x, y) for x in k for y in k if np.hypot(x, y) <= lim])
-    if len(xy) == 0:
-        xy = np.zeros((1, 2))
-    layers = int(np.ceil(n / len(xy)))
-    pts = [(x + (j % 2) * step / 2 * (len(xy) > 1), y, z0 + radius + GRAIN_GAP + j * step)
-           for j in range(layers) for x, y in xy]
+    m = int(lim / step) + 1
+    pts: list[tuple[float, float, float]] = []
+    for j in range(n):            # at most n layers (a disc too small for two grains: one each)
+        o = (j % 2) * step / 2
+        k = np.arange(-m, m + 1) * step + o
+        xy = [(x, y) for x in k for y in k if np.hypot(x, y) <= lim] or [(0.0, 0.0)]
+        pts += [(x, y, z0 + radius + GRAIN_GAP + j * step) for x, y in xy]
+        if len(pts) >= n:
+            break
     return np.array(pts[:n])
 
 
@@ -293,8 +299,10 @@ def _mk(cls, **ranges):
 
 _G, _GC = frozenset({"graspable"}), frozenset({"graspable", "container"})
 CATEGORIES: dict[str, Category] = {c.name: c for c in (
-    # pour sources (held): 30 grains of cereal / water in a cup or a jug
+    # pour sources (held): 30 grains of cereal / water in a cup, an open square carton (the
+    # pencil holder's shape) or a jug
     Category("cereal_cup", filled("cup", 30, (0.0055, 0.006), 600, (0.08, 0.14)), build_filled, tags=_GC),
+    Category("cereal_carton", filled("pencil_holder", 30, (0.0055, 0.006), 600, (0.1, 0.16)), build_filled, tags=_GC),
     Category("water_jug", filled("jug", 30, (0.0055, 0.006), 1000, (0.55, 0.62)), build_filled, tags=_GC),
     # scoop: a welded bowl with a heap of sugar in its middle
     Category("sugar_bowl", filled("bowl", 30, (0.0055, 0.006), 1500, (0.0, 1.0), heap=0.55), build_filled,

@@ -1,13 +1,14 @@
 """Pour the held source's grains into the target container, then turn the source upright again.
 
 Target frame: the receptacle (`inner_radius`, `floor_height`, rim at `height`). The held source is
-a `particle_library.Filled` container of n grains. The demonstration holds the source upright with
-its bottom CLEAR over the rim and its lip (on the side its mouth tips to when turned about the
-fingers' closing axis, away from the grasp) toward LIP_TOWARD, LIP_PAST short of the receptacle's
-centre (its mouth then tips over the centre), turns it about that lip through POUR_DEG, waits,
-turns it back and lifts it. Success (state only): >= SHARE of
-the grains lie inside the receptacle and not inside the source (`inside`: centre within the
-interior radius at its height, between the floor and the rim) and the source is within UPRIGHT_DEG of upright.
+a `particle_library.Filled` plain container (a cup, a carton) of n grains, held from the side
+(`side_grasp`). The demonstration holds it upright with its lip (its -x side, away from the palm)
+toward LIP_TOWARD, LIP_PAST short of the receptacle's centre and its bottom CLEAR over the rim,
+turns it about the lip through POUR_DEG (lowering the lip as the heel rises, so the grains fall
+from just over the rim), waits, turns it back through the same angles and lifts it. Success
+(state only): >= SHARE of the grains lie inside the receptacle and not inside the source
+(`inside`: centre within the interior radius at its height, between the floor and the rim) and
+the source is within UPRIGHT_DEG of upright.
 """
 from __future__ import annotations
 
@@ -19,37 +20,48 @@ from mt3.tasks.family import FAST, SLOW, Family, shift, up
 
 SHARE = 0.6
 UPRIGHT_DEG = 20.0
-CLEAR, LIP_PAST = 0.015, 0.01         # m of the source's bottom over the rim / of its lip short of the centre
-POUR_DEG = (60.0, 100.0, 135.0)
+CLEAR = 0.015                          # m of the source's lowest point over the receptacle's rim
+LIP_PAST = 0.01                        # m of the lip short of the receptacle's centre
+POUR_DEG = (45.0, 90.0, 125.0)
 LIP_TOWARD = 0.0                       # rad: the lip's direction in the target frame (+x: away from the robot)
 POUR_WAIT = 1.2                        # s held at the last angle
+GRASP_Z = 0.5                          # a plain container's side grasp, as a fraction of its height
+
+
+def side_grasp(source) -> np.ndarray:
+    """T_source_tcp: the source held from its +x side at GRASP_Z of its height, the TCP on its
+    axis, the approach (EE z) along -x, the fingers closing along y and EE x down (the wrist roll
+    that leaves the turn within the arm's joint range). The mouth then tips away from the palm,
+    toward -x, by a turn of the wrist about the fingers' closing axis: the arm stays high and clear
+    of the receptacle. (A jug held so across its handle's bar pivots out of the fingers: its
+    weight hangs a handle's reach off the bar.)"""
+    R = np.array([[0.0, 0.0, -1.0], [0.0, -1.0, 0.0], [-1.0, 0.0, 0.0]]).T   # columns: EE x = -z, y = -y, z = -x
+    return se3.make(R, np.array([0.0, 0.0, GRASP_Z * source.height]))
 
 
 def lip_axis(source) -> tuple[np.ndarray, np.ndarray]:
-    """(tilt axis, lip direction) in the source frame: the turn is about the fingers' closing axis
-    (the grasp's EE y, levelled), so the mouth tips toward u = axis x z, between the fingers and
-    clear of the palm; u is signed away from the grasp point (a handle's mouth tips to its spout)."""
-    a = np.asarray(source.grasp_pose[:3, 1], float)
-    a = a - a[2] * np.array([0.0, 0.0, 1.0])
-    a /= np.linalg.norm(a)
-    u = np.cross(a, [0.0, 0.0, 1.0])
-    if u[:2] @ source.grasp_pose[:2, 3] > 0:
-        a, u = -a, -u
-    return a, u
+    """(tilt axis, lip direction) in the source frame: the mouth tips toward u = -x (away from the
+    palm, between the fingers), turning about a = z x u."""
+    u = np.array([-1.0, 0.0, 0.0])
+    return np.cross([0.0, 0.0, 1.0], u), u
 
 
 def poses(p, source, degs=POUR_DEG) -> list[np.ndarray]:
-    """T_target_source: upright with the lip over the receptacle, then turned by each of `degs`."""
+    """T_target_source: upright with the lip over the receptacle's centre, then turned about the lip
+    by each of `degs`, the lip lowered as it turns so the source's heel stays CLEAR over the rim
+    (lip height = rim + CLEAR + source height x cos(turn), never below rim + CLEAR): the grains
+    fall from just over the rim, not from a source's height above it."""
     a, u = lip_axis(source)
     yaw = LIP_TOWARD - np.arctan2(u[1], u[0])     # the lip toward LIP_TOWARD in the target's frame
     R0 = so3.exp(np.array([0.0, 0.0, yaw]))
     lip_s = u * source.inner_radius + np.array([0.0, 0.0, source.height])
-    lip_t = np.array([-LIP_PAST * np.cos(LIP_TOWARD), -LIP_PAST * np.sin(LIP_TOWARD), p.height + CLEAR + source.height])
-    T0 = se3.make(R0, lip_t - R0 @ lip_s)
-    axis = R0 @ a
-    turn = [se3.make(np.eye(3), lip_t) @ se3.make(so3.exp(axis * np.deg2rad(d)), np.zeros(3))
-            @ se3.make(np.eye(3), -lip_t) @ T0 for d in degs]
-    return [T0, *turn]
+    toward = np.array([np.cos(LIP_TOWARD), np.sin(LIP_TOWARD), 0.0])
+    out = []
+    for d in (0.0, *degs):
+        lip_t = -LIP_PAST * toward + [0.0, 0.0, p.height + CLEAR + source.height * max(np.cos(np.deg2rad(d)), 0.0)]
+        R = so3.exp(R0 @ a * np.deg2rad(d)) @ R0
+        out.append(se3.make(R, lip_t - R @ lip_s))
+    return out
 
 
 def demo(p, source, _skill=None, offset=(0.0, 0.0, 0.0), turn_back: bool = True):
@@ -57,10 +69,11 @@ def demo(p, source, _skill=None, offset=(0.0, 0.0, 0.0), turn_back: bool = True)
     (the near misses)."""
     T0, *turned = (shift(T, offset) for T in poses(p, source))
     lift = up(T0, 0.06)
-    seq = [lift, T0, *turned] + ([T0, lift] if turn_back else [])
-    speeds = [FAST, FAST] + [FAST] * (len(turned) - 1) + [SLOW, FAST, FAST]
-    waits = [0.0, 0.2] + [0.0] * (len(turned) - 1) + [POUR_WAIT, 0.2, 0.0]
-    return carry(seq, source.grasp_pose, speeds[:len(seq)], waits[:len(seq)])
+    back = [*turned[-2::-1], T0, lift] if turn_back else []
+    seq = [lift, T0, *turned, *back]
+    speeds = [FAST, FAST] + [FAST] * (len(turned) - 1) + [SLOW] + [FAST] * len(back)
+    waits = [0.0, 0.2] + [0.0] * (len(turned) - 1) + [POUR_WAIT] + [0.0] * len(back)
+    return carry(seq, side_grasp(source), speeds, waits)
 
 
 def inside(p, pts: np.ndarray) -> np.ndarray:
@@ -86,13 +99,9 @@ def success(world, ctx) -> bool:
     return bool(poured(world, ctx) >= SHARE * n and upright(world.object_pose(ctx.secondary), UPRIGHT_DEG))
 
 
-def _held(source):
-    return source.grasp_pose
-
-
 FAMILIES = (
     Family("pour", "pour", demo, success,
            ("pour from the {secondary} into the {target}", "pour the {secondary} into the {target}",
             "empty the {secondary} into the {target}", "tip the {secondary} out into the {target}"),
-           secondary_grasp=_held, targets=frozenset({"container"}), secondary_tags=frozenset({"graspable"})),
+           secondary_grasp=side_grasp, targets=frozenset({"container"}), secondary_tags=frozenset({"graspable"})),
 )
