@@ -1,4 +1,4 @@
-"""The particle families (pour, fill, stir, wash; scoop is built but not registered): each predicate passes its scripted
+"""The particle families (pour, scoop, fill, stir, wash): each predicate passes its scripted
 demonstration and fails a scripted near miss. Rollouts run without rendering, one scene each."""
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from mt3.sim.objects import CATEGORIES, make_instance, particle_library
 from mt3.sim.stream import Stream
 from mt3.tasks.demonstrator import execute, go_to_start, world_keyframes
 from mt3.tasks.episode import make_episode
-from mt3.tasks.families import FAMILIES, fill, pour, stir, wash
+from mt3.tasks.families import FAMILIES, fill, pour, scoop, stir, wash
 from mt3.tasks.families.common import grain_positions, held_extent
 from mt3.tasks.registry import SKILLS
 from mt3.tasks.suite import SuiteConfig, TaskSuite
@@ -32,7 +32,7 @@ def rollout(name: str, demo=None, scene: int = 0):
 def test_families_and_categories_are_registered():
     assert {"pour", "scoop", "fill", "wash", "stir"} <= set(FAMILIES)
     count = {m: sum(s.macro == m for s in SKILLS.values()) for m in ("pour", "scoop", "fill", "wash", "stir")}
-    assert count["pour"] >= 3, count
+    assert count["pour"] >= 3 and count["scoop"] >= 1, count
     assert count["fill"] >= 2 and count["wash"] >= 3 and count["stir"] >= 3, count
     for name, cat in particle_library.CATEGORIES.items():
         assert CATEGORIES[name] is cat and cat.n_instances >= 7
@@ -41,7 +41,7 @@ def test_families_and_categories_are_registered():
 
 
 def test_filled_containers_hold_their_grains_inside():
-    for name in ("cereal_cup", "cereal_carton"):
+    for name in ("cereal_cup", "cereal_carton", "sugar_bowl"):
         p = make_instance(name, 0).params
         pts = p.grain_positions
         assert len(pts) == p.n >= 30, name
@@ -132,3 +132,16 @@ def test_pour_leaving_the_source_tilted_fails():
     ep, ok = rollout("pour from cup into bowl", demo=lambda p, s, q: pour.demo(p, s, q, turn_back=False))
     assert not ok and _poured(ep) >= pour.SHARE * ep.task.secondary.params.n   # poured, but not upright
 
+
+def _scooped(ep) -> int:
+    return scoop.scooped(ep.world, ep.task.context(ep.world))
+
+
+def test_scoop_passes_its_demo():
+    ep, ok = rollout("scoop sugar from bowl")
+    assert ok and _scooped(ep) >= scoop.MIN_GRAINS
+
+
+def test_scoop_lifted_only_3_cm_over_the_rim_fails():
+    ep, ok = rollout("scoop sugar from bowl", demo=lambda p, s, q: scoop.demo(p, s, q, lift=0.03))
+    assert not ok and _scooped(ep) >= scoop.MIN_GRAINS    # sugar in the scoop, but too low

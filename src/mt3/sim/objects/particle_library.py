@@ -79,7 +79,8 @@ def lattice(n: int, radius: float, r_free: float, z0: float) -> np.ndarray:
 @dataclass(frozen=True)
 class Filled:
     """A container (`inner`: params of `base`, a category with the container tag) holding `n`
-    grains of `grain_r` (mass `grain_mass` each) heaped within `heap` x its inner radius."""
+    grains of `grain_r` (mass `grain_mass` each) heaped within `heap` x its inner radius of a
+    centre `heap_x` x its inner radius toward +x."""
 
     inner: Any
     base: str
@@ -88,6 +89,7 @@ class Filled:
     grain_mass: float
     grain_rgba: RGBA
     heap: float = 1.0
+    heap_x: float = 0.0
 
     def __getattr__(self, name: str):
         if name in ("inner", "base") or name.startswith("__"):
@@ -102,22 +104,32 @@ class Filled:
     @property
     def grain_positions(self) -> np.ndarray:
         """(n, 3) where the grains start (object frame)."""
-        return lattice(self.n, self.grain_r, self.heap * self.inner.inner_radius, self.inner.floor_height)
+        r = self.inner.inner_radius
+        return lattice(self.n, self.grain_r, self.heap * r, self.inner.floor_height) + [self.heap_x * r, 0.0, 0.0]
 
 
 def filled(base: str, n: int, grain_r: tuple[float, float], density: float, hue: tuple[float, float],
-           heap: float = 1.0):
-    """A `Filled` sampler: an instance of `base` with n grains of radius in `grain_r`."""
+           heap: float = 1.0, heap_x: float = 0.0, sample_base=None):
+    """A `Filled` sampler: an instance of `base` (drawn by `sample_base`, by default the base
+    category's own sampler) with n grains of radius in `grain_r`."""
     import colorsys
 
-    sample_base = (bowl.sample if base == "bowl" else rigid_library.sampler(base))
+    sample_base = sample_base or (bowl.sample if base == "bowl" else rigid_library.sampler(base))
 
     def sample(rng):
         inner = sample_base(rng)
         r = _u(rng, *grain_r)
         rgb = colorsys.hsv_to_rgb(_u(rng, *hue) % 1.0, _u(rng, 0.1, 0.5), _u(rng, 0.8, 0.98))
-        return Filled(inner, base, n, r, float(density * 4 / 3 * np.pi * r ** 3), (*rgb, 1.0), heap)
+        return Filled(inner, base, n, r, float(density * 4 / 3 * np.pi * r ** 3), (*rgb, 1.0), heap, heap_x)
     return sample
+
+
+def wide_bowl(rng) -> bowl.BowlParams:
+    """A wide, low, nearly straight-walled bowl (the sugar bowl: room for a scoop beside its heap)."""
+    import dataclasses
+
+    return dataclasses.replace(bowl.sample(rng), inner_radius=_u(rng, 0.095, 0.105), wall_height=_u(rng, 0.035, 0.045),
+                               flare=_u(rng, 0.0, 0.15))
 
 
 def grain_holder(body, prefix: str):
@@ -304,8 +316,9 @@ CATEGORIES: dict[str, Category] = {c.name: c for c in (
     Category("cereal_cup", filled("cup", 30, (0.0055, 0.006), 600, (0.08, 0.14)), build_filled, tags=_GC),
     Category("cereal_carton", filled("pencil_holder", 30, (0.0055, 0.006), 600, (0.1, 0.16)), build_filled, tags=_GC),
     Category("water_jug", filled("jug", 30, (0.0055, 0.006), 1000, (0.55, 0.62)), build_filled, tags=_GC),
-    # scoop: a welded bowl with a heap of sugar in its middle
-    Category("sugar_bowl", filled("bowl", 30, (0.0055, 0.006), 1500, (0.0, 1.0), heap=0.55), build_filled,
+    # scoop: a welded wide bowl with a heap of sugar on its +x side
+    Category("sugar_bowl", filled("bowl", 30, (0.0055, 0.006), 1500, (0.0, 1.0), heap=0.35, heap_x=0.3,
+                                  sample_base=wide_bowl), build_filled,
              free=False, tags=frozenset({"container"})),
     Category("sink", sample_sink, build_sink, free=False, faces_robot=True),
     Category("teaspoon", _mk(Teaspoon, radius=(0.0035, 0.0045), length=(0.19, 0.22), mass=0.015), build_teaspoon,

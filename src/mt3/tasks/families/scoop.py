@@ -1,9 +1,11 @@
 """Scoop grains out of the target container with the held scoop.
 
-Container frame (a `particle_library.Filled` container: grains heaped in its middle, rim at
+Container frame (a `particle_library.Filled` container: grains heaped on its floor, rim at
 `height`). Scoop frame (`particle_library.Scoop`): its back wall's foot at the origin, the open
-front toward -x. The demonstration turns the scoop's front toward +x, sets its floor on the
-container's floor at the -x wall, pushes it across to the far wall and lifts it straight up.
+front toward -x. The sugar bowl is wide with its heap toward +x (`particle_library.wide_bowl`),
+so the demonstration can turn the scoop's front toward +x, set its floor on the container's
+floor beside the heap (NECK_CLEAR inside the -x wall), push it through the heap to the far wall
+and lift it straight up.
 Success (state only): the scoop's floor (its origin) >= ABOVE over the container's rim and >= 1
 grain in the scoop's bowl (over its floor, between its walls).
 """
@@ -18,19 +20,25 @@ from mt3.tasks.family import FAST, SLOW, Family
 ABOVE = 0.05          # m of the scoop's floor over the rim
 LIFT = 0.08           # m the demonstration lifts it over the rim
 MIN_GRAINS = 1
+NECK_CLEAR = 0.026    # m from the scoop's back wall to the container's wall: its rising neck clears the rim
+FRONT_CLEAR = 0.012   # m from the scoop's front to the far wall at the end of the push
+TILT = np.deg2rad(15.0)   # rad the scoop's front is raised (about its back wall's foot) before the lift
 
 
 def demo(c, scoop, _skill=None, lift: float = LIFT):
+    """Lower the scoop (front toward +x) onto the floor NECK_CLEAR inside the -x wall, push it
+    across to FRONT_CLEAR short of the +x wall (through the heap), raise its front by TILT (the
+    grains roll back against its back wall) and lift it so, its floor `lift` over the rim."""
     R = so3.exp(np.array([0.0, 0.0, np.pi]))
     z = c.floor_height + 0.001
-    x0 = -(c.inner_radius - 0.006)
-    x1 = c.inner_radius - scoop.bl - 0.012
+    x0 = -(c.inner_radius - NECK_CLEAR)
+    x1 = c.inner_radius - scoop.bl - FRONT_CLEAR
 
-    def at(x: float, h: float) -> np.ndarray:
-        return se3.make(R, np.array([x, 0.0, h]))
+    def at(x: float, h: float, tilt: float = 0.0) -> np.ndarray:
+        return se3.make(so3.exp(np.array([0.0, -tilt, 0.0])) @ R, np.array([x, 0.0, h]))
 
-    seq = [at(x0, c.height + 0.04), at(x0, z), at(x1, z), at(x1, c.height + lift)]
-    return carry(seq, scoop.work_grasp, [FAST, SLOW, SLOW, 0.04], [0.0, 0.2, 0.2, 0.3])
+    seq = [at(x0, c.height + 0.04), at(x0, z), at(x1, z), at(x1, z, TILT), at(x1, c.height + lift, TILT)]
+    return carry(seq, scoop.work_grasp, [FAST, SLOW, SLOW, SLOW, 0.04], [0.0, 0.2, 0.2, 0.2, 0.3])
 
 
 def scooped(world, ctx) -> int:
