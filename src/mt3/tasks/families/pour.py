@@ -22,21 +22,23 @@ SHARE = 0.6
 UPRIGHT_DEG = 20.0
 CLEAR = 0.015                          # m of the source's lowest point over the receptacle's rim
 LIP_PAST = 0.01                        # m of the lip short of the receptacle's centre
-POUR_DEG = (45.0, 90.0, 125.0)
+POUR_DEG = (30.0, 60.0, 90.0, 110.0, 125.0)   # keyframes close enough that the heel follows its arc
 LIP_TOWARD = 0.0                       # rad: the lip's direction in the target frame (+x: away from the robot)
 POUR_WAIT = 1.2                        # s held at the last angle
-GRASP_Z = 0.5                          # a plain container's side grasp, as a fraction of its height
+GRASP_Z = 0.5                          # the side grasp's height, as a fraction of the source's
+SIDE_DEPTH = 0.02                      # m of a square source's near face before the TCP (its knuckles clear of the corners)
 
 
 def side_grasp(source) -> np.ndarray:
     """T_source_tcp: the source held from its +x side at GRASP_Z of its height, the TCP on its
-    axis, the approach (EE z) along -x, the fingers closing along y and EE x down (the wrist roll
+    axis (a square one's: SIDE_DEPTH inside its near face), the approach (EE z) along -x, the fingers closing along y and EE x down (the wrist roll
     that leaves the turn within the arm's joint range). The mouth then tips away from the palm,
     toward -x, by a turn of the wrist about the fingers' closing axis: the arm stays high and clear
     of the receptacle. (A jug held so across its handle's bar pivots out of the fingers: its
     weight hangs a handle's reach off the bar.)"""
     R = np.array([[0.0, 0.0, -1.0], [0.0, -1.0, 0.0], [-1.0, 0.0, 0.0]]).T   # columns: EE x = -z, y = -y, z = -x
-    return se3.make(R, np.array([0.0, 0.0, GRASP_Z * source.height]))
+    x = 0.0 if getattr(source, "round", True) else source.sx / 2 - SIDE_DEPTH
+    return se3.make(R, np.array([x, 0.0, GRASP_Z * source.height]))
 
 
 def lip_axis(source) -> tuple[np.ndarray, np.ndarray]:
