@@ -36,7 +36,8 @@ def test_families_and_categories_are_registered():
     assert count["fill"] >= 2 and count["wash"] >= 3 and count["stir"] >= 3, count
     for name, cat in particle_library.CATEGORIES.items():
         assert CATEGORIES[name] is cat and cat.n_instances >= 7
-        sizes = {(round(q.footprint_radius, 4), round(q.height, 4)) for q in (make_instance(name, i).params for i in range(7))}
+        params = [make_instance(name, i).params for i in range(7)]
+        sizes = {(round(q.footprint_radius, 4), round(q.height, 4)) for q in params}
         assert len(sizes) == 7, name     # instances differ
 
 

@@ -7,8 +7,10 @@ Object frame as everywhere: origin on the table under the object, z up; metres, 
   bodies; three slides give a free point mass -- the grains slide and collide but do not spin).
   Grain k of an object labelled L is the body and geom f"{L}/grain{k}".
 * `Filled`: a container of another category (`inner`, every other attribute delegated to it)
-  holding `n` grains, stacked at build time in a lattice over its inner floor: the pour sources
-  (a cup of cereal, a jug of water) and the scoop's sugar bowl.
+  holding `n` grains, stacked at build time in a lattice over its inner floor (or heaped off
+  centre): the pour sources (a cup or a carton of cereal, a jug of water) and the scoop's sugar
+  bowl (wide and low, its heap toward +x). Grains slide with friction 0.3 on anything (their
+  geoms have contact priority).
 * `Sink`: a welded basin with a faucet whose spout (at `spout`, object frame) pours a stream of
   `n_drops` grains; they start parked below the table (weightless, colliding with nothing) and
   `mt3.sim.stream.Stream` releases and recycles them. `spout_z` and `reach` are sized to the held

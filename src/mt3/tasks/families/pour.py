@@ -31,11 +31,12 @@ SIDE_DEPTH = 0.02                      # m of a square source's near face before
 
 def side_grasp(source) -> np.ndarray:
     """T_source_tcp: the source held from its +x side at GRASP_Z of its height, the TCP on its
-    axis (a square one's: SIDE_DEPTH inside its near face), the approach (EE z) along -x, the fingers closing along y and EE x down (the wrist roll
-    that leaves the turn within the arm's joint range). The mouth then tips away from the palm,
-    toward -x, by a turn of the wrist about the fingers' closing axis: the arm stays high and clear
-    of the receptacle. (A jug held so across its handle's bar pivots out of the fingers: its
-    weight hangs a handle's reach off the bar.)"""
+    axis (a square one's: SIDE_DEPTH inside its near face), the approach (EE z) along -x, the
+    fingers closing along y and EE x down (of the two wrist rolls, the one that leaves the turn
+    within the arm's joint range). The mouth then tips away from the palm, toward -x, by a turn of
+    the wrist about the fingers' closing axis: the arm stays high and clear of the receptacle.
+    (A jug held so across its handle's bar pivots out of the fingers: its weight hangs a
+    handle's reach off the bar.)"""
     R = np.array([[0.0, 0.0, -1.0], [0.0, -1.0, 0.0], [-1.0, 0.0, 0.0]]).T   # columns: EE x = -z, y = -y, z = -x
     x = 0.0 if getattr(source, "round", True) else source.sx / 2 - SIDE_DEPTH
     return se3.make(R, np.array([x, 0.0, GRASP_Z * source.height]))
@@ -49,7 +50,7 @@ def lip_axis(source) -> tuple[np.ndarray, np.ndarray]:
 
 
 def poses(p, source, degs=POUR_DEG) -> list[np.ndarray]:
-    """T_target_source: upright with the lip over the receptacle's centre, then turned about the lip
+    """T_target_source: upright with the lip LIP_PAST short of the receptacle's centre, then turned about the lip
     by each of `degs`, the lip lowered as it turns so the source's heel stays CLEAR over the rim
     (lip height = rim + CLEAR + source height x cos(turn), never below rim + CLEAR): the grains
     fall from just over the rim, not from a source's height above it."""
