@@ -24,9 +24,9 @@ CLEAR = 0.015                          # m of the source's lowest point over the
 LIP_PAST = 0.01                        # m of the lip short of the receptacle's centre
 POUR_DEG = (30.0, 60.0, 90.0, 110.0, 125.0)   # keyframes close enough that the heel follows its arc
 LIP_TOWARD = 0.0                       # rad: the lip's direction in the target frame (+x: away from the robot)
-POUR_WAIT = 1.2                        # s held at the last angle
+POUR_WAIT = 0.6                        # s held at the last angle
 GRASP_Z = 0.5                          # the side grasp's height, as a fraction of the source's
-SIDE_DEPTH = 0.02                      # m of a square source's near face before the TCP (its knuckles clear of the corners)
+SIDE_DEPTH = 0.02                      # m from a square source's near face to the TCP (knuckles clear of corners)
 
 
 def side_grasp(source) -> np.ndarray:
