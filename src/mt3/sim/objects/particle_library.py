@@ -7,8 +7,10 @@ Object frame as everywhere: origin on the table under the object, z up; metres, 
   bodies; three slides give a free point mass -- the grains slide and collide but do not spin).
   Grain k of an object labelled L is the body and geom f"{L}/grain{k}".
 * `Filled`: a container of another category (`inner`, every other attribute delegated to it)
-  holding `n` grains, stacked at build time in a lattice over its inner floor: the pour sources
-  (a cup of cereal, a jug of water) and the scoop's sugar bowl.
+  holding `n` grains, stacked at build time in a lattice over its inner floor (or heaped off
+  centre): the pour sources (a cup or a carton of cereal, a jug of water) and the scoop's sugar
+  bowl (wide and low, its heap toward +x). Grains slide with friction 0.3 on anything (their
+  geoms have contact priority).
 * `Sink`: a welded basin with a faucet whose spout (at `spout`, object frame) pours a stream of
   `n_drops` grains; they start parked below the table (weightless, colliding with nothing) and
   `mt3.sim.stream.Stream` releases and recycles them. `spout_z` and `reach` are sized to the held
@@ -29,7 +31,10 @@ from mt3.sim.objects.base import BOX, CAPSULE, CYLINDER, SLIDE, SPHERE, Category
 from mt3.sim.objects.special_library import Held, Pencil, _u, _work_body
 
 RGBA = tuple[float, float, float, float]
-GRAIN_FRICTION = (0.5, 0.005, 0.0001)
+#: Grains slide at 0.3 (cereal, sugar, drops on glazed ware) whatever they touch: their geoms have
+#: priority, so their friction and contact parameters win over the other geom's (MuJoCo otherwise
+#: takes the larger friction: a 0.7 cup wall would hold grains until it tilts 35 deg past vertical).
+GRAIN_FRICTION, GRAIN_PRIORITY = (0.3, 0.005, 0.0001), 1
 GRAIN_GAP = 0.001        # m between lattice neighbours at build time
 #: Stiff grain contacts (time constant 4 ms = 2 physics steps, weighted 10:1 over the other geom's
 #: solref): with the default 20 ms a grain falling at 2 m/s sinks ~4 cm into what it lands on --
@@ -47,7 +52,7 @@ def grain_body(body: mujoco.MjsBody, name: str, pos, radius: float, mass: float,
         j = b.add_joint()
         j.name, j.type, j.axis = f"{name}_{'xyz'[k]}", SLIDE, axis
     g = add_geom(b, name, SPHERE, (radius,), rgba=rgba, mass=mass, friction=GRAIN_FRICTION, condim=3)
-    g.solref, g.solmix = GRAIN_SOLREF, GRAIN_SOLMIX
+    g.solref, g.solmix, g.priority = GRAIN_SOLREF, GRAIN_SOLMIX, GRAIN_PRIORITY
     if parked:
         b.gravcomp = 1.0
         g.contype = g.conaffinity = 0
@@ -56,16 +61,19 @@ def grain_body(body: mujoco.MjsBody, name: str, pos, radius: float, mass: float,
 
 def lattice(n: int, radius: float, r_free: float, z0: float) -> np.ndarray:
     """(n, 3) grain centres: square-lattice layers in the disc of radius `r_free` (less one grain),
-    from z0 (the inner floor) up."""
+    from z0 (the inner floor) up; odd layers are shifted by half a step (they nest in the hollows
+    of the layer below) and keep only their points inside the disc."""
     step = 2 * radius + GRAIN_GAP
     lim = r_free - radius - GRAIN_GAP
-    k = np.arange(-int(lim / step), int(lim / step) + 1) * step
-    xy = np.array([(x, y) for x in k for y in k if np.hypot(x, y) <= lim])
-    if len(xy) == 0:
-        xy = np.zeros((1, 2))
-    layers = int(np.ceil(n / len(xy)))
-    pts = [(x + (j % 2) * step / 2 * (len(xy) > 1), y, z0 + radius + GRAIN_GAP + j * step)
-           for j in range(layers) for x, y in xy]
+    m = int(lim / step) + 1
+    pts: list[tuple[float, float, float]] = []
+    for j in range(n):            # at most n layers (a disc too small for two grains: one each)
+        o = (j % 2) * step / 2
+        k = np.arange(-m, m + 1) * step + o
+        xy = [(x, y) for x in k for y in k if np.hypot(x, y) <= lim] or [(0.0, 0.0)]
+        pts += [(x, y, z0 + radius + GRAIN_GAP + j * step) for x, y in xy]
+        if len(pts) >= n:
+            break
     return np.array(pts[:n])
 
 
@@ -73,7 +81,8 @@ def lattice(n: int, radius: float, r_free: float, z0: float) -> np.ndarray:
 @dataclass(frozen=True)
 class Filled:
     """A container (`inner`: params of `base`, a category with the container tag) holding `n`
-    grains of `grain_r` (mass `grain_mass` each) heaped within `heap` x its inner radius."""
+    grains of `grain_r` (mass `grain_mass` each) heaped within `heap` x its inner radius of a
+    centre `heap_x` x its inner radius toward +x."""
 
     inner: Any
     base: str
@@ -82,6 +91,7 @@ class Filled:
     grain_mass: float
     grain_rgba: RGBA
     heap: float = 1.0
+    heap_x: float = 0.0
 
     def __getattr__(self, name: str):
         if name in ("inner", "base") or name.startswith("__"):
@@ -96,22 +106,32 @@ class Filled:
     @property
     def grain_positions(self) -> np.ndarray:
         """(n, 3) where the grains start (object frame)."""
-        return lattice(self.n, self.grain_r, self.heap * self.inner.inner_radius, self.inner.floor_height)
+        r = self.inner.inner_radius
+        return lattice(self.n, self.grain_r, self.heap * r, self.inner.floor_height) + [self.heap_x * r, 0.0, 0.0]
 
 
 def filled(base: str, n: int, grain_r: tuple[float, float], density: float, hue: tuple[float, float],
-           heap: float = 1.0):
-    """A `Filled` sampler: an instance of `base` with n grains of radius in `grain_r`."""
+           heap: float = 1.0, heap_x: float = 0.0, sample_base=None):
+    """A `Filled` sampler: an instance of `base` (drawn by `sample_base`, by default the base
+    category's own sampler) with n grains of radius in `grain_r`."""
     import colorsys
 
-    sample_base = (bowl.sample if base == "bowl" else rigid_library.sampler(base))
+    sample_base = sample_base or (bowl.sample if base == "bowl" else rigid_library.sampler(base))
 
     def sample(rng):
         inner = sample_base(rng)
         r = _u(rng, *grain_r)
         rgb = colorsys.hsv_to_rgb(_u(rng, *hue) % 1.0, _u(rng, 0.1, 0.5), _u(rng, 0.8, 0.98))
-        return Filled(inner, base, n, r, float(density * 4 / 3 * np.pi * r ** 3), (*rgb, 1.0), heap)
+        return Filled(inner, base, n, r, float(density * 4 / 3 * np.pi * r ** 3), (*rgb, 1.0), heap, heap_x)
     return sample
+
+
+def wide_bowl(rng) -> bowl.BowlParams:
+    """A wide, low, nearly straight-walled bowl (the sugar bowl: room for a scoop beside its heap)."""
+    import dataclasses
+
+    return dataclasses.replace(bowl.sample(rng), inner_radius=_u(rng, 0.095, 0.105), wall_height=_u(rng, 0.035, 0.045),
+                               flare=_u(rng, 0.0, 0.15))
 
 
 def grain_holder(body, prefix: str):
@@ -293,11 +313,14 @@ def _mk(cls, **ranges):
 
 _G, _GC = frozenset({"graspable"}), frozenset({"graspable", "container"})
 CATEGORIES: dict[str, Category] = {c.name: c for c in (
-    # pour sources (held): 30 grains of cereal / water in a cup or a jug
+    # pour sources (held): 30 grains of cereal / water in a cup, an open square carton (the
+    # pencil holder's shape) or a jug
     Category("cereal_cup", filled("cup", 30, (0.0055, 0.006), 600, (0.08, 0.14)), build_filled, tags=_GC),
+    Category("cereal_carton", filled("pencil_holder", 30, (0.0055, 0.006), 600, (0.1, 0.16)), build_filled, tags=_GC),
     Category("water_jug", filled("jug", 30, (0.0055, 0.006), 1000, (0.55, 0.62)), build_filled, tags=_GC),
-    # scoop: a welded bowl with a heap of sugar in its middle
-    Category("sugar_bowl", filled("bowl", 30, (0.0055, 0.006), 1500, (0.0, 1.0), heap=0.55), build_filled,
+    # scoop: a welded wide bowl with a heap of sugar on its +x side
+    Category("sugar_bowl", filled("bowl", 30, (0.0055, 0.006), 1500, (0.0, 1.0), heap=0.35, heap_x=0.3,
+                                  sample_base=wide_bowl), build_filled,
              free=False, tags=frozenset({"container"})),
     Category("sink", sample_sink, build_sink, free=False, faces_robot=True),
     Category("teaspoon", _mk(Teaspoon, radius=(0.0035, 0.0045), length=(0.19, 0.22), mass=0.015), build_teaspoon,
