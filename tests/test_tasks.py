@@ -126,3 +126,33 @@ def test_scene_streams_do_not_depend_on_the_skill_filter():
     t = only[2]
     assert _scene_summary(t.make_scene(only.scene_rng(t, 3))) == \
         _scene_summary(full[t.id].make_scene(full.scene_rng(full[t.id], 3)))
+
+
+def test_thousand_suite_has_the_papers_counts():
+    """`--suite thousand`: 1,000 seen + 100 unseen tasks over all 31 macro skills, per macro skill as many
+    as the paper's tables, on >= 150 micro skills and >= 400 object instances, no task twice."""
+    from collections import Counter
+
+    from mt3.tasks.registry import MACROS, paper_tasks
+    from mt3.tasks.suite import suite_config
+
+    suite = TaskSuite(suite_config("thousand"))
+    counts = suite.counts()
+    assert counts["split"] == {"seen": 1000, "unseen": 100} and len(set(suite.ids())) == 1100
+    assert set(counts["macro"]) == set(MACROS) and len(counts["micro"]) >= 150 and counts["instances"] >= 400
+    for split in ("seen", "unseen"):
+        want: Counter = Counter()
+        for macro, _, n in paper_tasks(split):
+            want[macro] += n
+        assert Counter(t.skill.macro for t in suite if t.split == split) == want
+
+
+def test_paper_allocation_is_filtered_not_redrawn_by_skills_and_split():
+    from mt3.tasks.suite import suite_config
+
+    full = TaskSuite(suite_config("thousand"))
+    some = ("pick up mug", "open drawer")
+    part = TaskSuite(suite_config("thousand", skills=some, split="unseen"))
+    assert part.ids() == [t.id for t in full if t.skill.name in some and t.split == "unseen"] and len(part) > 0
+    with pytest.raises(ConfigError, match="allocation"):
+        SuiteConfig(allocation="uniform")
