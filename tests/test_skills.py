@@ -44,8 +44,11 @@ def test_demonstrators_give_valid_object_frame_keyframes(name):
         for k in keys:
             assert k.T_obj_ee.shape == (4, 4) and so3.is_rotation(k.T_obj_ee[:3, :3])
             assert k.gripper in (0.0, 1.0) and k.speed > 0 and k.wait >= 0
-        z = [k.T_obj_ee[2, 3] for k in keys]
-        assert z[0] > min(z) + 0.03, "the start pose should be above the interaction"
+        P = np.array([k.T_obj_ee[:3, 3] for k in keys])
+        # clear of the interaction: above it, or (a held vessel carried in under a tap) beside it
+        beside = float(np.max(np.linalg.norm(P[1:, :2] - P[0, :2], axis=1)))
+        assert P[0, 2] > P[:, 2].min() + 0.03 or (s.family.name in ("fill", "wash") and beside > 0.05), \
+            "the start pose should be clear of the interaction"
 
 
 def test_demonstrators_follow_instance_geometry():

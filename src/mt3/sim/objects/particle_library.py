@@ -312,11 +312,21 @@ def _mk(cls, **ranges):
 
 
 _G, _GC = frozenset({"graspable"}), frozenset({"graspable", "container"})
+def _carton(rng: np.random.Generator):
+    """An open square carton: the pencil holder's shape (1,200 kg/m^3) with sides of 6-8 cm each."""
+    import dataclasses
+
+    shape = dataclasses.replace(rigid_library.sampler("pencil_holder")(rng), sx=_u(rng, 0.06, 0.08),
+                                sy=_u(rng, 0.06, 0.08))
+    return dataclasses.replace(shape, mass=1200.0 * shape.volume)
+
+
 CATEGORIES: dict[str, Category] = {c.name: c for c in (
     # pour sources (held): 30 grains of cereal / water in a cup, an open square carton (the
     # pencil holder's shape) or a jug
     Category("cereal_cup", filled("cup", 30, (0.0055, 0.006), 600, (0.08, 0.14)), build_filled, tags=_GC),
-    Category("cereal_carton", filled("pencil_holder", 30, (0.0055, 0.006), 600, (0.1, 0.16)), build_filled, tags=_GC),
+    Category("cereal_carton", filled("pencil_holder", 30, (0.0055, 0.006), 600, (0.1, 0.16), sample_base=_carton),
+             build_filled, tags=_GC),
     Category("water_jug", filled("jug", 30, (0.0055, 0.006), 1000, (0.55, 0.62)), build_filled, tags=_GC),
     # scoop: a welded wide bowl with a heap of sugar on its +x side
     Category("sugar_bowl", filled("bowl", 30, (0.0055, 0.006), 1500, (0.0, 1.0), heap=0.35, heap_x=0.3,
