@@ -2,31 +2,21 @@
 demonstration and fails a scripted near miss. Rollouts run without rendering, one scene each."""
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
+
 from mt3.sim.objects import CATEGORIES, make_instance, particle_library
 from mt3.sim.stream import Stream
-from mt3.tasks.demonstrator import execute, go_to_start, world_keyframes
-from mt3.tasks.episode import make_episode
 from mt3.tasks.families import FAMILIES, fill, pour, scoop, stir, wash
 from mt3.tasks.families.common import grain_positions, held_extent
 from mt3.tasks.registry import SKILLS
-from mt3.tasks.suite import SuiteConfig, TaskSuite
+from test_families_rigid import rollout as rigid_rollout
 
 
 def rollout(name: str, demo=None, scene: int = 0):
-    """Run skill `name` on instance 0 with its family's demonstrator replaced by `demo(p, s, q)`
-    (a near miss); returns (episode, success after 1 s)."""
-    task = TaskSuite(SuiteConfig(seed=0, n_instances=1, skills=(name,), distractors=(0, 3)))[0]
-    if demo is not None:
-        fam = dataclasses.replace(task.skill.family, demonstrator=demo)
-        task = dataclasses.replace(task, skill=dataclasses.replace(task.skill, family=fam))
-    ep = make_episode(task, np.random.default_rng(scene), render=False, phrasing=0)
-    traj = world_keyframes(task, ep.world.object_pose(task.target), ep.T_tcp_held)
-    go_to_start(ep, traj)
-    execute(ep, traj)
-    return ep, ep.settle_and_check()
+    """`test_families_rigid.rollout` with the family's demonstrator replaced by `demo(p, s, q)` (a near
+    miss); returns (episode, success after 1 s)."""
+    edit = None if demo is None else (lambda keys, p, s: demo(p, s, SKILLS[name].params))
+    return rigid_rollout(name, edit, scene=scene)
 
 
 def test_families_and_categories_are_registered():

@@ -121,6 +121,25 @@ class TurnSpan:
             self.best = max(self.best, self.hi - self.lo)
 
 
+class TurnMonitor(Monitor):
+    """The largest angle (rad, `best`) something turned within one continuous stay; a subclass gives
+    `angle(world)`: the angle now, or None while it is outside."""
+
+    def __init__(self, ctx, dt: float = 1.0 / 30.0):
+        super().__init__(ctx, dt)
+        self.span = TurnSpan()
+
+    @property
+    def best(self) -> float:
+        return self.span.best
+
+    def update(self, world) -> None:
+        self.span.add(self.angle(world))
+
+    def angle(self, world) -> float | None:
+        raise NotImplementedError
+
+
 def monitor_reached(attr: str, threshold: float):
     """A success predicate: the episode's monitor's `attr` (cycles, best dwell, passes, ...) reached `threshold`."""
     def success(world, ctx) -> bool:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from mt3.geometry import se3, so3
-from mt3.tasks.families.common import Monitor, TurnSpan, carry, monitor_reached, rel, upright
+from mt3.tasks.families.common import TurnMonitor, carry, monitor_reached, rel, upright
 from mt3.tasks.family import FAST, Family
 
 INSERT = 0.015                 # m the tip must be below the hole's top
@@ -20,21 +20,13 @@ TURN = np.pi                   # rad
 DEMO_DEPTH, DEMO_TURN, STEP = 0.022, np.deg2rad(225.0), np.deg2rad(45.0)
 
 
-class TurnInHole(Monitor):
-    def __init__(self, ctx):
-        super().__init__(ctx)
-        self.span = TurnSpan()
-
-    @property
-    def best(self) -> float:
-        return self.span.best
-
-    def update(self, world) -> None:
+class TurnInHole(TurnMonitor):
+    def angle(self, world) -> float | None:
         s = self.ctx.params
         T = rel(world, self.ctx.target, world.object_pose(self.ctx.secondary)) @ self.ctx.secondary_params.work
         tip = T[:3, 3]
         inside = (tip[2] <= s.height - INSERT and np.hypot(tip[0], tip[1]) <= s.hole_r and upright(T, 15.0))
-        self.span.add(float(np.arctan2(T[1, 0], T[0, 0])) if inside else None)
+        return float(np.arctan2(T[1, 0], T[0, 0])) if inside else None
 
 
 def demo(s, pencil, _skill=None):

@@ -12,27 +12,19 @@ from __future__ import annotations
 import numpy as np
 
 from mt3.geometry import se3
-from mt3.tasks.families.common import Monitor, TurnSpan, carry, monitor_reached, rel
+from mt3.tasks.families.common import TurnMonitor, carry, monitor_reached, rel
 from mt3.tasks.family import FAST, Family
 
 REVOLUTION = 2 * np.pi
 DEPTH, DEMO_TURNS, STEPS_PER_TURN, SPEED = 0.035, 1.25, 16, 0.03
 
 
-class TipCircling(Monitor):
-    def __init__(self, ctx):
-        super().__init__(ctx)
-        self.span = TurnSpan()
-
-    @property
-    def best(self) -> float:
-        return self.span.best
-
-    def update(self, world) -> None:
+class TipCircling(TurnMonitor):
+    def angle(self, world) -> float | None:
         c = self.ctx.params
         tip = (rel(world, self.ctx.target, world.object_pose(self.ctx.secondary)) @ self.ctx.secondary_params.work)[:3, 3]
         inside = (np.hypot(tip[0], tip[1]) <= c.inner_radius and c.floor_height - 0.005 <= tip[2] <= c.height)
-        self.span.add(float(np.arctan2(tip[1], tip[0])) if inside else None)
+        return float(np.arctan2(tip[1], tip[0])) if inside else None
 
 
 def tip_z(c) -> float:
