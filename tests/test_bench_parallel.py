@@ -123,6 +123,10 @@ def test_a_partial_journal_is_a_shuffled_sample_and_reports(uninterrupted, tmp_p
     journal.write_text("".join(journal.read_text().splitlines(keepends=True)[:3]))
     text = report_journal(run_dir).read_text()
     assert "Partial run: 3 of 4 episodes" in text and "Episodes: 3." in text
+    whole = tmp_path / "whole"
+    shutil.copytree(uninterrupted, whole)
+    assert "Partial run" not in report_journal(whole).read_text()    # a finished run is not partial
+    assert [episode_key(r) for r in _episodes(whole)] == [episode_key(r) for r in _episodes(uninterrupted)]
 
 
 def test_resuming_with_other_settings_is_refused(uninterrupted, tmp_path):

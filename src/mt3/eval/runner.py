@@ -329,9 +329,7 @@ def _evaluate(ex, config: BenchConfig, suite, run_dir: Path, token: str, checkpo
     """Every (method, task, rollout, fault) episode not yet in the journal, as jobs in a fixed shuffled order,
     journaled as they finish; returns all of the run's records in (fault, method, task, rollout) order, clean
     episodes first."""
-    order = {(m, t.id, k, f or ""): i for i, (f, m, t, k) in enumerate(
-        (f, m, t, k) for f in (None, *config.faults) for m in config.methods for t in suite
-        for k in range(config.rollouts) if fault_applies(f, t))}
+    order = episode_order(config, suite)
     done = {episode_key(r): r for r in journal.read() if episode_key(r) in order}
     # Run in a fixed shuffled order, so that the journal of a run killed part way is a uniform sample of it.
     todo = sorted((key for key in order if key not in done), key=lambda key: zlib.crc32(repr(key).encode()))
@@ -376,20 +374,32 @@ def replay_episode(run_dir: Path, record: dict[str, Any], rerun_path: Path) -> d
                                          ev.store, ev.setup(config, record.get("fault"), str(rerun_path))))
 
 
+def episode_order(config: BenchConfig, suite) -> dict[tuple, int]:
+    """{(method, task id, rollout, fault or ""): index} of every episode of a run, in report order: clean
+    episodes first, then per fault, method, task and rollout."""
+    return {(m, t.id, k, f or ""): i for i, (f, m, t, k) in enumerate(
+        (f, m, t, k) for f in (None, *config.faults) for m in config.methods for t in suite
+        for k in range(config.rollouts) if fault_applies(f, t))}
+
+
 def report_journal(run_dir: Path) -> Path:
     """Write the report of a run from its episode journal -- a run still going, or killed part way (its
     episodes ran in a shuffled order, so a partial journal is a uniform sample); returns report.md."""
     run_dir = Path(run_dir)
     config = config_of_run(run_dir)
-    records = EpisodeJournal(run_dir / "episodes.jsonl").read()
-    if not records:
-        raise ConfigError(f"{run_dir} has no journaled episodes yet")
     from mt3.tasks.suite import TaskSuite
 
-    suite = TaskSuite(config.suite_config())
-    total = sum(fault_applies(f, t) for f in (None, *config.faults) for t in suite) * config.rollouts * len(config.methods)
+    order = episode_order(config, TaskSuite(config.suite_config()))
+    journal = EpisodeJournal(run_dir / "episodes.jsonl")
+    journaled = {episode_key(r): r for r in journal.read() if episode_key(r) in order}
+    records = [journaled[key] for key in sorted(journaled, key=order.__getitem__)]   # report order, as `mt3 bench`
+    if not records:
+        raise ConfigError(f"{run_dir} has no journaled episodes yet")
+    total = len(order)
     recorded = _load_json(run_dir / "demos.json") or {}
-    meta = {**config.to_dict(), "demos": recorded.get("demos", []), "partial": f"{len(records)} of {total} episodes"}
+    meta = {**config.to_dict(), "demos": recorded.get("demos", [])}
+    if len(records) < total:
+        meta["partial"] = f"{len(records)} of {total} episodes"
     return write_report(run_dir, records, meta)["report"]
 
 
