@@ -291,3 +291,13 @@ def test_killed_writer_leaves_a_readable_store_without_half_demos(tmp_path):
         assert store.points(demo_id).shape[0] > 0 and store.embedding(demo_id).shape == (16,)
     new_id = store.add(synthetic_demo(13))  # and it is still writable
     assert new_id in store
+
+
+def test_info_reads_a_demos_names_without_its_arrays(tmp_path):
+    from mt3.data.synthetic import synthetic_demo
+
+    store = DemoStore(tmp_path / "s")
+    demo = synthetic_demo(0, skill="pick up mug")
+    demo_id = store.add(demo)
+    assert store.info(demo_id) == {"id": demo_id, "skill": "pick up mug", "description": demo.description,
+                                   "object_name": demo.object_name}

@@ -328,6 +328,10 @@ class DemoStore:
         """Sorted distinct micro skills in the store."""
         return self._fresh_mirror().skills()
 
+    def info(self, demo_id: str) -> dict[str, Any]:
+        """A demo's id, skill, description and object name, without decoding its images or trajectory."""
+        return self._row(demo_id, ["id", "skill", "description", "object_name"])
+
     def descriptions(self) -> dict[str, list[str]]:
         """{micro skill: the distinct descriptions its demos were recorded with}, one scan of two columns."""
         out: dict[str, list[str]] = {}
