@@ -58,6 +58,11 @@ def shifted_observation(obs: Observation, T_new_world: np.ndarray) -> Observatio
     return dataclasses.replace(obs, T_world_cam=T_new_world @ obs.T_world_cam, T_world_ee=T_new_world @ obs.T_world_ee)
 
 
+def shifted_track(track: Any, T_new_world: np.ndarray) -> Any:
+    """An `ObjectTrack`'s world-frame clouds in the new frame."""
+    return type(track)(track.steps, [se3.apply(T_new_world, c) for c in track.clouds])
+
+
 def shifted_demo(demo: Any, T_new_world: np.ndarray) -> Any:
     """The demo's world-frame poses (camera, end effector, the recorded object truth) in the new frame."""
     meta = dict(demo.metadata)

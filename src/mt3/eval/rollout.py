@@ -64,7 +64,8 @@ def run_policy(policy: Policy, robot: Robot, command: str, *, max_steps: int = 9
 
     The first observation is always captured. Afterwards an open-loop policy
     (`policy.closed_loop == False`) gets the first images with the current EE pose, so the
-    camera is not rendered every step; a closed-loop policy gets a fresh capture each step.
+    camera is not rendered every step; a closed-loop policy gets a fresh capture each step where its last
+    action asks for one (`Action.observe`: BC asks before each of its decisions, not while it interpolates).
     On a `SafetyMonitor` the plan's committed open-loop motion is vetted after `reset`, before any
     motion, and every command is checked as it goes (a SafetyViolation ends the episode, "safety").
     Pipeline errors (see FAILURE_STAGES) end the episode and are recorded with their stage;
@@ -106,7 +107,7 @@ def run_policy(policy: Policy, robot: Robot, command: str, *, max_steps: int = 9
             if action.done:
                 break
             t = time.perf_counter()
-            if closed_loop:
+            if closed_loop and action.observe:
                 observation = robot.capture()
             else:
                 observation.T_world_ee = robot.ee_pose()

@@ -36,7 +36,8 @@ from mt3.errors import ConfigError, JournalError, SegmentationFailed, SimError
 from mt3.eval.attribution import SegmentationAudit
 from mt3.eval.evaluation import EpisodeSetup, evaluate_episode, fault_applies
 from mt3.eval.faults import FaultySegmenter, break_store, check_faults
-from mt3.eval.frames import shifted_demo, world_shift
+from mt3.data.track import load_tracks
+from mt3.eval.frames import shifted_demo, shifted_track, world_shift
 from mt3.eval.journal import EpisodeJournal, episode_key, plain_record
 from mt3.eval.parallel import executor
 from mt3.eval.report import write_report
@@ -68,6 +69,7 @@ class BenchConfig:
     demo_attempts: int = 3
     out: str = "runs"
     checkpoints: dict[str, str] = field(default_factory=dict)  # BC method -> trained checkpoint dir
+    bc: dict[str, Any] = field(default_factory=dict)  # the recipe of BC trained here: BCConfig fields, and "size"
     encoder: str = DEFAULT_ENCODER  # geometry encoder of every retrieving method (mt3.api.ENCODER_CHOICES)
     estimator: str = DEFAULT_ESTIMATOR  # pose estimator of MT3 and Ret-BC (mt3.api.ESTIMATOR_CHOICES)
     segmenter: str = DEFAULT_SEGMENTER  # of every method, demos included (mt3.api.SEGMENTER_CHOICES)
@@ -98,6 +100,8 @@ class BenchConfig:
         if self.indices is not None:
             self.indices = tuple(self.indices)
         self.faults = check_faults(tuple(self.faults))
+        self.bc = dict(self.bc)
+        bc_recipe(self.bc)   # a wrong recipe fails here, not after the demos are recorded
         if self.world_shift is not None:
             self.world_shift = tuple(float(v) for v in self.world_shift)
             if len(self.world_shift) != 4:
@@ -169,24 +173,26 @@ def record_demos(suite, tasks, store, demos_per_task: int, attempts: int, advanc
     log = []
     for task in tasks:
         for k in range(demos_per_task):
-            demo, entries = record_task_demo(suite, task, k, demos_per_task, attempts, depth_noise, T_new_world,
-                                             segmenter)
+            demo, _, entries = record_task_demo(suite, task, k, demos_per_task, attempts, depth_noise, T_new_world,
+                                                segmenter)
             log += _stored(store, demo, entries)
             advance()
     return log
 
 
 def record_task_demo(suite, task, k: int, demos_per_task: int, attempts: int, depth_noise: bool = True,
-                     T_new_world: np.ndarray | None = None, segmenter: Any = None) -> tuple[Any, list[dict]]:
-    """Demo k of `task` (scene k, else k + demos_per_task, ... up to `attempts` scenes) and its log
-    entries; the demo is None when every scene was rejected. Nothing is stored (see `record_demos`)."""
-    from mt3.tasks.demonstrator import record_demo
+                     T_new_world: np.ndarray | None = None, segmenter: Any = None, track_every: int = 0
+                     ) -> tuple[Any, Any, list[dict]]:
+    """Demo k of `task` (scene k, else k + demos_per_task, ... up to `attempts` scenes), its `ObjectTrack`
+    (with `track_every` > 0, else None) and its log entries; the demo is None when every scene was
+    rejected. Nothing is stored (see `record_demos`)."""
+    from mt3.tasks.demonstrator import record_tracked_demo
 
     log = []
     for attempt in range(attempts):
         rng = suite.scene_rng(task, k + attempt * demos_per_task)
         try:
-            demo = record_demo(task, rng, depth_noise=depth_noise)
+            demo, track = record_tracked_demo(task, rng, depth_noise=depth_noise, track_every=track_every)
             if segmenter is not None:
                 demo.mask = segmenter.segment(demo_observation(demo), demo.object_name)
                 demo.metadata["segmenter"] = getattr(segmenter, "name", type(segmenter).__name__)
@@ -194,14 +200,19 @@ def record_task_demo(suite, task, k: int, demos_per_task: int, attempts: int, de
             log.append({"task": task.id, "demo": k, "attempt": attempt, "rejected": str(exc)})
             continue
         log.append({"task": task.id, "demo": k, "attempt": attempt})
-        return (demo if T_new_world is None else shifted_demo(demo, T_new_world)), log
-    return None, log
+        if T_new_world is not None:
+            demo, track = shifted_demo(demo, T_new_world), track and shifted_track(track, T_new_world)
+        return demo, track, log
+    return None, None, log
 
 
-def _stored(store, demo, log: list[dict]) -> list[dict]:
-    """Add `demo` (if any) to `store`; the log with the stored id on its last entry."""
+def _stored(store, demo, log: list[dict], track: Any = None, tracks_dir: Path | None = None) -> list[dict]:
+    """Add `demo` (if any) to `store`, and its track (if any) to `tracks_dir`; the log with the stored id on
+    its last entry."""
     if demo is not None:
         log[-1] = {**log[-1], "id": store.add(demo)}
+        if track is not None and tracks_dir is not None:
+            track.save(tracks_dir / f"{log[-1]['id']}.npz")
     return log
 
 
@@ -234,7 +245,8 @@ def run_bench(config: BenchConfig, progress: ProgressFn | None = None) -> Path:
                     shutil.rmtree(run_dir / "store")
                 journal.clear()    # (empty unless demos.json was removed by hand: its demo ids are gone)
                 store = DemoStore(run_dir / "store")
-                demo_log = _record(ex, config, suite, seen, store, progress)
+                shutil.rmtree(run_dir / "tracks", ignore_errors=True)
+                demo_log = _record(ex, config, suite, seen, store, progress, run_dir / "tracks")
             else:
                 store, demo_log = DemoStore(run_dir / "store", create=False), recorded["demos"]
             workspace = derived_workspace(store)   # the methods see the demos' workspace, not the simulator's
@@ -276,7 +288,7 @@ def _start_run(run_dir: Path, config: BenchConfig, journal: EpisodeJournal) -> N
     if config.resume and journal.path.exists():
         raise JournalError(f"{run_dir} has an episode journal but no run.json, so it cannot be resumed safely; "
                            "rerun without --resume")
-    for stale in ("store", "checkpoints"):
+    for stale in ("store", "checkpoints", "tracks"):
         if (run_dir / stale).exists():
             shutil.rmtree(run_dir / stale)
     for stale in ("demos.json", "run.json"):
@@ -290,15 +302,26 @@ def _load_json(path: Path) -> Any:
     return json.loads(path.read_text()) if path.exists() else None
 
 
-def _record(ex, config: BenchConfig, suite, seen: list, store, progress: ProgressFn) -> list[dict]:
-    """Record every seen task's demos as jobs; store them in task order, whatever order they finish in."""
+def _record(ex, config: BenchConfig, suite, seen: list, store, progress: ProgressFn, tracks_dir: Path) -> list[dict]:
+    """Record every seen task's demos as jobs; store them in task order, whatever order they finish in (with
+    their object tracks in `tracks_dir`, when the run trains closed-loop BC: `tracks_needed`)."""
     jobs = [(config, task.id, k) for task in seen for k in range(config.demos_per_task)]
     log: list[dict] = []
     with progress("recording demos", len(jobs)) as bar:
-        for demo, entries in _in_order(ex.map(_demo_job, jobs)):
-            log += _stored(store, demo, entries)
+        for demo, track, entries in _in_order(ex.map(_demo_job, jobs)):
+            log += _stored(store, demo, entries, track, tracks_dir)
             bar.advance()
     return log
+
+
+#: Control periods between the captures of a demo's object track (10 Hz at 30 Hz control).
+TRACK_EVERY = 3
+
+
+def tracks_needed(config: BenchConfig) -> bool:
+    """Whether the run trains a closed-loop BC policy here (its demos then record object tracks)."""
+    untrained = [m for m in config.methods if m != "mt3" and m not in config.checkpoints]
+    return bool(untrained) and bc_recipe(config.bc).closed_loop
 
 
 def _in_order(results) -> Any:
@@ -319,9 +342,20 @@ def _checkpoints(config: BenchConfig, store, run_dir: Path) -> dict[str, str]:
     if untrained:  # BC baselines learn from the same demos, with the small default recipe
         from mt3.policies.bc.train import train_methods
 
-        trained = train_methods(untrained, store, run_dir / "checkpoints", progress=True)
+        trained = train_methods(untrained, store, run_dir / "checkpoints", bc_recipe(config.bc),
+                                tracks=load_tracks(run_dir / "tracks"), progress=True)
         checkpoints.update({m: str(path) for m, path in trained.items()})
     return {m: str(Path(path).resolve()) for m, path in checkpoints.items()}   # for workers elsewhere
+
+
+def bc_recipe(recipe: dict[str, Any]) -> Any:
+    """The BCConfig of a recipe: BCConfig fields, with "size" a `MODEL_SIZES` preset applied first."""
+    from mt3.policies.bc.config import BCConfig
+
+    fields_ = dict(recipe)
+    size = fields_.pop("size", None)
+    base = BCConfig() if size is None else BCConfig().sized(size)
+    return base.replace(**fields_)
 
 
 def _evaluate(ex, config: BenchConfig, suite, run_dir: Path, token: str, checkpoints: dict[str, str],
@@ -452,14 +486,15 @@ def _suite(config: BenchConfig):
     return _part(("suite", _config_key(config)), lambda: TaskSuite(config.suite_config()))
 
 
-def _demo_job(config: BenchConfig, task_id: str, k: int) -> tuple[Any, list[dict]]:
-    """Record demo k of a task (`record_task_demo`); the demos' segmenter is built once per process."""
+def _demo_job(config: BenchConfig, task_id: str, k: int) -> tuple[Any, Any, list[dict]]:
+    """Record demo k of a task and its object track if the run needs one (`record_task_demo`); the demos'
+    segmenter is built once per process."""
     suite = _suite(config)
     segmenter = None if config.segmenter == "truth" else _part(   # (no workspace: no encoder is built)
         ("segmenter", config.segmenter), lambda: default_components("voxel", "registration", config.segmenter)["segmenter"])
     T_new_world = None if config.world_shift is None else world_shift(*config.world_shift)
     return record_task_demo(suite, suite[task_id], k, config.demos_per_task, config.demo_attempts,
-                            config.depth_noise, T_new_world, segmenter)
+                            config.depth_noise, T_new_world, segmenter, TRACK_EVERY if tracks_needed(config) else 0)
 
 
 class _Evaluator:

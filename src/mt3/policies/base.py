@@ -25,12 +25,15 @@ class Action:
     mode: "plan" = reach the pose with `Robot.plan_to` (collision-free motion planning);
     "servo" = track it for one control period with `Robot.servo`.
     done: the policy signals the task is complete (after this action, if any motion).
+    observe: a closed-loop policy's next `act` reads a fresh image (False: it will only interpolate towards
+    a target it has, so a rollout may pass the last image with the new EE pose and skip rendering).
     """
 
     T_world_ee: np.ndarray
     gripper: float
     mode: ActionMode = "servo"
     done: bool = False
+    observe: bool = True
 
 
 @dataclass

@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Iterator
+from typing import Callable, Iterator
 
 import numpy as np
 
 from mt3.data.demo import Demo
-from mt3.errors import DemoRejected, PlanningFailed
+from mt3.data.track import ObjectTrack
+from mt3.errors import DemoRejected, InvalidPointCloud, PlanningFailed
 from mt3.geometry import se3
 from mt3.tasks.episode import Episode, make_episode, teleport_arm
 from mt3.tasks.family import Keyframe
@@ -95,15 +96,49 @@ def drive(episode: Episode, traj: ScriptedTrajectory) -> Iterator[None]:
         T_prev = T_key
 
 
-def execute(episode: Episode, traj: ScriptedTrajectory) -> tuple[np.ndarray, np.ndarray]:
+def execute(episode: Episode, traj: ScriptedTrajectory, observe: Callable[[int], None] | None = None
+            ) -> tuple[np.ndarray, np.ndarray]:
     """`drive` through the keyframes; returns the recorded (T_world_ee (N,4,4), gripper (N,)), one sample
-    before the motion and one after every control period."""
+    before the motion and one after every control period. `observe(i)` runs after sample i is taken."""
     world = episode.world
     poses, grips = [world.T_world_ee], [world.gripper_command]
+    if observe is not None:
+        observe(0)
     for _ in drive(episode, traj):
         poses.append(world.T_world_ee)
         grips.append(world.gripper_command)
+        if observe is not None:
+            observe(len(poses) - 1)
     return np.stack(poses), np.asarray(grips, dtype=np.float64)
+
+
+class TrackRecorder:
+    """`observe` for `execute`: the target's cloud (simulator mask, `object_points_world`) every `every`-th
+    sample; frames where it shows fewer than MIN_MASK_PIXELS are skipped (hidden by the arm)."""
+
+    def __init__(self, episode: Episode, every: int, voxel_size: float = 0.005):
+        self.episode, self.every, self.voxel_size = episode, every, voxel_size
+        self.steps: list[int] = []
+        self.clouds: list[np.ndarray] = []
+
+    def __call__(self, i: int) -> None:
+        from mt3.perception.rgbd import masked_points_world
+
+        if i % self.every:
+            return
+        world = self.episode.world
+        depth, geom_ids = world.depth_and_geom_ids()   # no colour: the cloud needs depth and the mask only
+        mask = world.geom_label[geom_ids + 1] == world.labels.index(self.episode.task.target) + 1
+        if int(mask.sum()) < MIN_MASK_PIXELS:
+            return
+        try:
+            self.clouds.append(masked_points_world(depth, world.K, world.T_world_cam, mask, self.voxel_size))
+        except InvalidPointCloud:
+            return
+        self.steps.append(i)
+
+    def track(self) -> ObjectTrack | None:
+        return ObjectTrack(self.steps, self.clouds) if self.steps else None
 
 
 def go_to_start(episode: Episode, traj: ScriptedTrajectory) -> None:
@@ -123,18 +158,28 @@ def go_to_start(episode: Episode, traj: ScriptedTrajectory) -> None:
 def record_demo(task: Task, rng: np.random.Generator, depth_noise: bool = False) -> Demo:
     """One scripted demonstration of `task` in a fresh random scene (D415-like depth noise on the
     captured frame if `depth_noise`). Raises DemoRejected."""
+    return record_tracked_demo(task, rng, depth_noise)[0]
+
+
+def record_tracked_demo(task: Task, rng: np.random.Generator, depth_noise: bool = False,
+                        track_every: int = 0) -> tuple[Demo, ObjectTrack | None]:
+    """`record_demo`, and with `track_every` > 0 the target's `ObjectTrack` through it (a capture every
+    `track_every` control periods; None when the target was hidden in all of them, or not asked for).
+    The same scene and motion as `record_demo` for the same `rng`."""
     t0 = time.perf_counter()
     seed = int(rng.integers(2**31))
     episode = make_episode(task, np.random.default_rng(seed), render=True, depth_noise=depth_noise,
                            phrasing=0)
     try:
-        return _record(task, episode, seed, t0)
+        tracker = TrackRecorder(episode, track_every) if track_every > 0 else None
+        demo = _record(task, episode, seed, t0, tracker)
+        return demo, tracker.track() if tracker is not None else None
     finally:
         episode.world.close()  # release its GL context now, not whenever it is garbage-collected
 
 
-def _record(task: Task, episode: Episode, seed: int, t0: float) -> Demo:
-    """The demo of one built episode (see `record_demo`)."""
+def _record(task: Task, episode: Episode, seed: int, t0: float, observe: TrackRecorder | None = None) -> Demo:
+    """The demo of one built episode (see `record_tracked_demo`)."""
     world = episode.world
     traj = world_keyframes(task, world.object_pose(task.target), episode.T_tcp_held)
     # The first frame is taken with the arm still at home, as at test time, so the arm does not
@@ -147,7 +192,7 @@ def _record(task: Task, episode: Episode, seed: int, t0: float) -> Demo:
                            f"({0 if mask is None else int(mask.sum())} px) from the head camera")
     go_to_start(episode, traj)
     sim_state = world.get_state()
-    T_world_ee, gripper = execute(episode, traj)
+    T_world_ee, gripper = execute(episode, traj, observe)
     if not episode.settle_and_check():
         raise DemoRejected(f"task {task.id}: scripted rollout failed its success check (scene seed {seed})")
     return Demo(

@@ -55,6 +55,9 @@ class BCConfig:
     history: int = 10
     n_points: int = 256  # points per observation fed to PointNet++
     cloud_voxel_m: float = 0.005
+    # interaction and full policies re-segment the target every control step, and train on the cloud seen
+    # at each waypoint (a demo's `ObjectTrack`; its first frame where it has none). False: the first frame only.
+    closed_loop: bool = True
     # --- synthetic alignment data ---
     trajectories_per_demo: int = 20  # paper: 1,000
     # start cuboid (world, m); None: `alignment_data.start_region` over the training demos' workspace

@@ -2,7 +2,9 @@
 
 Every sample is a handful of indices into one pose table (world-frame waypoints): the current pose,
 its k future poses (the action chunk, with terminal flags) and its h past poses (the history), plus
-the demo's object cloud (world frame, first frame of the demo) and its task description. Labels are
+an object cloud (world frame) and its task description. The cloud is the demo's first frame, or with
+`config.closed_loop` and a demo `ObjectTrack` the frame seen at that waypoint (interaction waypoints;
+synthetic alignment waypoints keep the first frame, as the object has not moved yet). Labels are
 computed per batch by `processor.make_labels`, after augmentation, so a perturbed current pose is
 relabelled consistently (actions, history and the EE-frame cloud all move with it).
 """
@@ -13,6 +15,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from mt3.data.track import ObjectTrack
 from mt3.errors import ConfigError
 from mt3.policies.bc import alignment_data
 from mt3.policies.bc.config import BCConfig
@@ -32,7 +35,8 @@ from mt3.policies.bc.processor import (
 
 @dataclass
 class DemoSource:
-    """What BC needs from one demo: T_world_ee (N,4,4), gripper (N,), object cloud (P,3) world, text."""
+    """What BC needs from one demo: T_world_ee (N,4,4), gripper (N,), object cloud (P,3) world, text, and
+    optionally the object's `ObjectTrack` through the demo."""
 
     T_world_ee: np.ndarray
     gripper: np.ndarray
@@ -40,11 +44,12 @@ class DemoSource:
     description: str
     skill: str = ""
     object_name: str = ""
+    track: ObjectTrack | None = None
 
     @classmethod
-    def from_demo(cls, demo: Any, voxel_size: float = 0.005) -> DemoSource:
+    def from_demo(cls, demo: Any, voxel_size: float = 0.005, track: ObjectTrack | None = None) -> DemoSource:
         return cls(demo.T_world_ee, demo.gripper, demo.points_world(voxel_size), demo.description,
-                   demo.skill, demo.object_name)
+                   demo.skill, demo.object_name, track)
 
 
 @dataclass
@@ -69,15 +74,15 @@ class _Builder:
         for name, value in zip(self.rows, (cur, fut, term, past, cloud, text, perturb)):
             self.rows[name].append(value)
 
-    def add_trajectory(self, T: np.ndarray, g: np.ndarray, cloud: int, text: int,
-                       perturb_from: int, rows: Sequence[int] | None = None) -> int:
-        """Rows for every waypoint of one trajectory (M,4,4); waypoints >= perturb_from get the
-        interaction EE perturbation. Returns the pose-table offset."""
+    def add_trajectory(self, T: np.ndarray, g: np.ndarray, clouds: np.ndarray, text: int,
+                       perturb_from: int) -> int:
+        """Rows for every waypoint of one trajectory (M,4,4), waypoint i seeing cloud clouds[i] (M,);
+        waypoints >= perturb_from get the interaction EE perturbation. Returns the pose-table offset."""
         offset = self.add_poses(T, g)
         M = T.shape[0]
-        for i in range(M) if rows is None else rows:
+        for i in range(M):
             fut, term = chunk_indices(M, i, self.k)
-            self.add_row(offset + i, offset + fut, term, offset + history_indices(i, self.h), cloud, text,
+            self.add_row(offset + i, offset + fut, term, offset + history_indices(i, self.h), int(clouds[i]), text,
                          i >= perturb_from)
         return offset
 
@@ -108,10 +113,10 @@ class BCDataset:
         self.text_embeddings = np.asarray(text_embeddings, dtype=np.float32)
         if self.text_embeddings.shape[0] != len(self.texts):
             raise ConfigError("text_embeddings needs one row per text")
-        self.clouds = [np.asarray(s.points_world, dtype=np.float32) for s in sources]
+        self.clouds: list[np.ndarray] = []
         b = _Builder(config.chunk, config.history)
-        for d, src in enumerate(sources):
-            self._add_source(b, src, d, self.texts.index(src.description), rng)
+        for src in sources:
+            self._add_source(b, src, self.texts.index(src.description), rng)
         self.poses = np.concatenate(b.poses)
         self.gripper = np.concatenate(b.grip)
         self.cur = np.asarray(b.rows["cur"], dtype=np.int64)
@@ -122,12 +127,22 @@ class BCDataset:
         self.text = np.asarray(b.rows["text"], dtype=np.int64)
         self.perturb = np.asarray(b.rows["perturb"], dtype=bool)
 
-    def _add_source(self, b: _Builder, src: DemoSource, d: int, t: int, rng: np.random.Generator) -> None:
+    def _waypoint_clouds(self, src: DemoSource, keep: np.ndarray) -> tuple[int, np.ndarray]:
+        """Add the source's clouds; (first-frame cloud index, (M,) cloud index per kept interaction waypoint)."""
+        first = len(self.clouds)
+        self.clouds.append(np.asarray(src.points_world, dtype=np.float32))
+        if src.track is None or not self.config.closed_loop or self.config.phase == "alignment":
+            return first, np.full(len(keep), first)
+        self.clouds += src.track.clouds
+        return first, first + 1 + src.track.frame_at(keep)
+
+    def _add_source(self, b: _Builder, src: DemoSource, t: int, rng: np.random.Generator) -> None:
         cfg = self.config
         keep = subsample_indices(src.T_world_ee, src.gripper, cfg.spacing_m, cfg.rot_spacing_rad)
         T_int, g_int = np.asarray(src.T_world_ee)[keep], binarize_gripper(src.gripper)[keep]
+        d, c_int = self._waypoint_clouds(src, keep)
         if cfg.phase == "interaction":
-            b.add_trajectory(T_int, g_int, d, t, perturb_from=0)
+            b.add_trajectory(T_int, g_int, c_int, t, perturb_from=0)
             return
         if cfg.start_lo is None:
             raise ConfigError("BCConfig.start_lo/start_hi are unset: train through train_methods (which derives "
@@ -141,13 +156,15 @@ class BCDataset:
             n_align = T_align.shape[0]
             if cfg.phase == "alignment":
                 T, g = T_align, np.full(n_align, g_int[0], dtype=np.float32)
+                clouds = np.full(n_align, d)
             else:  # full: alignment (minus its duplicate goal) joined to the interaction waypoints
                 T = np.concatenate([T_align[:-1], T_int])
                 g = np.concatenate([np.full(n_align - 1, g_int[0], dtype=np.float32), g_int])
+                clouds = np.concatenate([np.full(n_align - 1, d), c_int])
             goal = n_align - 1
-            offset = b.add_trajectory(T, g, d, t, perturb_from=goal if cfg.phase == "full" else T.shape[0])
+            offset = b.add_trajectory(T, g, clouds, t, perturb_from=goal if cfg.phase == "full" else T.shape[0])
             near = alignment_data.near_target_poses(T[goal], n_align, (tr_lo, tr_hi), rot, rng)
-            b.add_near_target(offset, goal, near, T.shape[0], d, t, perturb=False)
+            b.add_near_target(offset, goal, near, T.shape[0], int(clouds[goal]), t, perturb=False)
 
     def __len__(self) -> int:
         return int(self.cur.shape[0])

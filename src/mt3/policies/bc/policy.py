@@ -4,7 +4,8 @@
 cloud (world frame) in the current EE frame, adds the task embedding and the history of the last h
 waypoints (relative poses), predicts a chunk of k relative poses + gripper + terminal (z = 0), and
 servos towards the first pose of the chunk at a bounded speed; it re-queries once that pose is
-reached. The terminal output ends the phase.
+reached. The terminal output ends the phase. Closed loop (interaction and full policies by default) it
+re-segments the target from a fresh image before every query, and asks for no image in between.
 
 Methods (paper, Fig. 2B): BC-BC = PhasedPolicy(BC alignment, BC interaction); BC-Ret = PhasedPolicy(BC
 alignment, ReplayInteraction retrieving its own demo); Ret-BC = PhasedPolicy(RetrievalAlignment, BC
@@ -12,14 +13,14 @@ interaction); MT-ACT+ = one BCPhase over the whole trajectory (`BCPolicy`).
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from mt3.errors import ConfigError, SegmentationFailed
+from mt3.errors import ConfigError, InvalidPointCloud, SegmentationFailed
 from mt3.geometry import se3
 from mt3.policies.base import Action, PhasedPolicy, Plan, require_components
 from mt3.policies.bc.model import BCModel
@@ -35,8 +36,8 @@ class RolloutConfig:
     """How a BC phase turns predictions into servo targets.
 
     control_hz: the robot's control rate; speeds are per second. cloud_update: "once" re-uses the cloud
-    observed at the phase start (what the training data does: demos store only their first frame) and
-    lets rollouts skip rendering; "every_step" re-segments each observation.
+    observed at the phase start (lets rollouts skip rendering); "every_step" re-segments each observation;
+    None: as the policy was trained (`BCConfig.closed_loop`: every step for interaction and full policies).
     """
 
     control_hz: float = 30.0
@@ -47,12 +48,12 @@ class RolloutConfig:
     max_steps_per_waypoint: int = 20
     terminal_threshold: float = 0.5
     gripper_settle_steps: int = 15
-    cloud_update: str = "once"
+    cloud_update: str | None = None
     voxel_size: float = 0.005
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.cloud_update not in CLOUD_UPDATES:
+        if self.cloud_update is not None and self.cloud_update not in CLOUD_UPDATES:
             raise ConfigError(f"cloud_update={self.cloud_update!r}; choose one of {CLOUD_UPDATES}")
         for name in ("control_hz", "max_speed_m_s", "max_ang_speed_rad_s", "reach_tol_m", "reach_tol_rad",
                      "max_steps_per_waypoint"):
@@ -82,6 +83,9 @@ class BCPhase:
         self.segmenter = segmenter
         self.embedder = embedder
         self.rollout = rollout or RolloutConfig()
+        if self.rollout.cloud_update is None:
+            closed = model.config.closed_loop and model.config.phase != "alignment"
+            self.rollout = replace(self.rollout, cloud_update="every_step" if closed else "once")
         self.entry_region = None if entry_region is None else (np.asarray(entry_region[0], dtype=np.float64),
                                                                np.asarray(entry_region[1], dtype=np.float64))
         self._matcher = None
@@ -167,15 +171,15 @@ class BCPhase:
             inside = np.clip(T[:3, 3], lo, hi)
             if not np.allclose(inside, T[:3, 3]):
                 return Action(se3.make(T[:3, :3], inside), self._gripper, "plan")
-        if r.cloud_update == "every_step":
-            try:
-                self._points_world = self._observe(observation)
-            except SegmentationFailed:
-                pass  # occluded this frame (e.g. by the gripper): keep the last cloud
         if self._settle > 0:
             self._settle -= 1
-            return Action(T, self._gripper, "servo")
+            return Action(T, self._gripper, "servo", observe=self._settle == 0)
         if self._target is None or self._reached(T) or self._steps_on_target >= r.max_steps_per_waypoint:
+            if r.cloud_update == "every_step":   # each decision sees the target as it is now
+                try:
+                    self._points_world = self._observe(observation)
+                except (SegmentationFailed, InvalidPointCloud):
+                    pass  # hidden this frame (e.g. by the gripper): keep the last cloud
             targets, grip, term = self.query(T)
             if term[0] >= r.terminal_threshold:
                 self._finished = True
@@ -191,7 +195,10 @@ class BCPhase:
         ang = float(se3.rotation_distance(T, self._target))
         dt = 1.0 / r.control_hz
         alpha = min(1.0, r.max_speed_m_s * dt / max(dist, 1e-9), r.max_ang_speed_rad_s * dt / max(ang, 1e-9))
-        return Action(se3.interpolate(T, self._target, alpha), self._gripper, "servo")
+        # The next act decides (queries the network, or ends the phase) when this step reaches the target or
+        # uses up the waypoint's steps: only then does it need a fresh image.
+        deciding = alpha >= 1.0 or self._steps_on_target >= r.max_steps_per_waypoint
+        return Action(se3.interpolate(T, self._target, alpha), self._gripper, "servo", observe=deciding)
 
 
 class BCPolicy:
@@ -246,7 +253,8 @@ def _rollout(rollout: RolloutConfig | dict[str, Any] | None) -> RolloutConfig:
 
 
 def _phases(method: str, checkpoint: Any, segmenter: Any, embedder: Any, rollout: Any,
-            device: str) -> tuple[dict[str, BCPhase], RolloutConfig]:
+            device: str) -> tuple[dict[str, BCPhase], bool]:
+    """The method's BC phases {role: BCPhase}, and whether any re-segments every step (a closed-loop policy)."""
     info, models = load_models(method, checkpoint, device)
     r = _rollout(rollout)
     emb = _embedder(embedder)
@@ -254,7 +262,7 @@ def _phases(method: str, checkpoint: Any, segmenter: Any, embedder: Any, rollout
                             segmenter=segmenter, embedder=emb, rollout=r,
                             entry_region=(m.config.start_lo, m.config.start_hi) if m.config.phase != "interaction" else None)
               for role, m in models.items()}
-    return phases, r
+    return phases, any(p.rollout.cloud_update == "every_step" for p in phases.values())
 
 
 def make_mtact(store: Any, *, checkpoint: Any = None, segmenter: Any = None, embedder: Any = None,
@@ -263,8 +271,8 @@ def make_mtact(store: Any, *, checkpoint: Any = None, segmenter: Any = None, emb
     `estimator` are unused (BC keeps no demos and retrieves nothing); accepted for the shared factory
     signature."""
     require_components(segmenter=segmenter)
-    phases, r = _phases("mtact", checkpoint, segmenter, embedder, rollout, device)
-    return BCPolicy("mtact", phases["policy"], closed_loop=r.cloud_update == "every_step")
+    phases, closed = _phases("mtact", checkpoint, segmenter, embedder, rollout, device)
+    return BCPolicy("mtact", phases["policy"], closed_loop=closed)
 
 
 def make_bc_bc(store: Any, *, checkpoint: Any = None, segmenter: Any = None, embedder: Any = None,
@@ -273,9 +281,8 @@ def make_bc_bc(store: Any, *, checkpoint: Any = None, segmenter: Any = None, emb
     """BC-BC: BC alignment then BC interaction (two separately trained policies); `encoder` and
     `estimator` are unused (nothing is retrieved)."""
     require_components(segmenter=segmenter)
-    phases, r = _phases("bc-bc", checkpoint, segmenter, embedder, rollout, device)
-    return PhasedPolicy("bc-bc", phases["alignment"], phases["interaction"],
-                        closed_loop=r.cloud_update == "every_step")
+    phases, closed = _phases("bc-bc", checkpoint, segmenter, embedder, rollout, device)
+    return PhasedPolicy("bc-bc", phases["alignment"], phases["interaction"], closed_loop=closed)
 
 
 def make_bc_ret(store: Any, *, checkpoint: Any = None, segmenter: Any = None, encoder: Any = None,
@@ -287,11 +294,11 @@ def make_bc_ret(store: Any, *, checkpoint: Any = None, segmenter: Any = None, en
     from mt3.retrieval.hierarchical import HierarchicalRetriever
 
     require_components(segmenter=segmenter, encoder=encoder)
-    phases, r = _phases("bc-ret", checkpoint, segmenter, embedder, rollout, device)
+    phases, closed = _phases("bc-ret", checkpoint, segmenter, embedder, rollout, device)
     retriever = HierarchicalRetriever(store, encoder, **matcher_options)
     retrieval = RetrievalStep(store, segmenter=segmenter, encoder=encoder, retriever=retriever, k=k)
     return PhasedPolicy("bc-ret", phases["alignment"], ReplayInteraction(store, retrieval=retrieval),
-                        closed_loop=r.cloud_update == "every_step")
+                        closed_loop=closed)
 
 
 def make_ret_bc(store: Any, *, checkpoint: Any = None, segmenter: Any = None, encoder: Any = None,
@@ -302,8 +309,8 @@ def make_ret_bc(store: Any, *, checkpoint: Any = None, segmenter: Any = None, en
     from mt3.retrieval.hierarchical import HierarchicalRetriever
 
     require_components(segmenter=segmenter, encoder=encoder, estimator=estimator)
-    phases, r = _phases("ret-bc", checkpoint, segmenter, embedder, rollout, device)
+    phases, closed = _phases("ret-bc", checkpoint, segmenter, embedder, rollout, device)
     retriever = HierarchicalRetriever(store, encoder, **matcher_options)
     alignment = RetrievalAlignment(store, segmenter=segmenter, encoder=encoder, estimator=estimator,
                                    retriever=retriever, k=k)
-    return PhasedPolicy("ret-bc", alignment, phases["interaction"], closed_loop=r.cloud_update == "every_step")
+    return PhasedPolicy("ret-bc", alignment, phases["interaction"], closed_loop=closed)

@@ -36,12 +36,15 @@ def default_device() -> torch.device:
     return torch.device("cuda" if torch.cuda.is_available() else "cpu")
 
 
-def load_sources(store: Any, demo_ids: Sequence[str] | None = None, voxel_size: float = 0.005) -> list[DemoSource]:
-    """DemoSources for `demo_ids` (default: every demo in the store, sorted by id)."""
+def load_sources(store: Any, demo_ids: Sequence[str] | None = None, voxel_size: float = 0.005,
+                 tracks: dict[str, Any] | None = None) -> list[DemoSource]:
+    """DemoSources for `demo_ids` (default: every demo in the store, sorted by id), each with its
+    `ObjectTrack` from `tracks` ({demo id: track}) when there is one."""
     ids = sorted(store.list()) if demo_ids is None else list(demo_ids)
     if not ids:
         raise ConfigError("the demo store is empty; record demos first (mt3 demos ...)")
-    return [DemoSource.from_demo(store.get(i), voxel_size) for i in ids]
+    tracks = tracks or {}
+    return [DemoSource.from_demo(store.get(i), voxel_size, tracks.get(i)) for i in ids]
 
 
 def build_dataset(sources: Sequence[DemoSource], config: BCConfig, embedder: Any, seed: int) -> BCDataset:
@@ -236,15 +239,17 @@ def _skill_info(sources: Sequence[DemoSource]) -> tuple[dict[str, str], dict[str
 
 
 def train_methods(methods: Sequence[str], store: Any, root: str | Path, config: BCConfig | None = None, *,
-                  demo_ids: Sequence[str] | None = None, embedder: Any = None, resume: bool = True,
-                  device: str | torch.device | None = None, progress: bool = True) -> dict[str, Path]:
+                  demo_ids: Sequence[str] | None = None, tracks: dict[str, Any] | None = None, embedder: Any = None,
+                  resume: bool = True, device: str | torch.device | None = None, progress: bool = True
+                  ) -> dict[str, Path]:
     """Train the BC methods `methods` on the store's demos, each distinct policy once.
 
     BC-BC and BC-Ret share one alignment policy, BC-BC and Ret-BC one interaction policy (same data,
     same recipe), so all four methods cost three trainings. Layout: `root/policies/<phase>.pt` (+ its
     `<phase>/` training state and loss log) and one method directory `root/<method>/method.json`
     per method, which is what `make_policy(method, store, checkpoint=root/<method>)` loads.
-    `config`: the shared recipe (its `phase` is set per policy). Returns {method: method directory}.
+    `config`: the shared recipe (its `phase` is set per policy). `tracks`: {demo id: `ObjectTrack`}, the
+    per-waypoint clouds closed-loop policies train on (`mt3.data.track`). Returns {method: method directory}.
     """
     unknown = [m for m in methods if m not in METHOD_PHASES]
     if unknown:
@@ -255,7 +260,7 @@ def train_methods(methods: Sequence[str], store: Any, root: str | Path, config: 
 
         embedder = TextEmbedder()
     root = Path(root)
-    sources = load_sources(store, demo_ids, base.cloud_voxel_m)
+    sources = load_sources(store, demo_ids, base.cloud_voxel_m, tracks)
     if base.start_lo is None:   # the start cuboid over the demos' workspace (no world is built in)
         lo, hi = start_region(Workspace.from_points([s.points_world for s in sources]))
         base = base.replace(start_lo=lo, start_hi=hi)
@@ -265,7 +270,8 @@ def train_methods(methods: Sequence[str], store: Any, root: str | Path, config: 
     train_sources, val_sources = split_demos(sources, base.val_fraction, base.seed)
     for phase in phases:
         cfg = base.replace(phase=phase)
-        meta = {"phase": phase, "n_demos": len(train_sources), "n_val_demos": len(val_sources), "skills": skills}
+        meta = {"phase": phase, "n_demos": len(train_sources), "n_val_demos": len(val_sources), "skills": skills,
+                "n_tracked_demos": sum(s.track is not None for s in train_sources)}
         dataset = build_dataset(train_sources, cfg, embedder, cfg.seed)
         val = build_dataset(val_sources, cfg, embedder, cfg.seed + 1) if val_sources else None
         model = train_policy(dataset, root / "policies" / phase, device=dev, resume=resume, progress=progress,
@@ -287,7 +293,7 @@ def train_methods(methods: Sequence[str], store: Any, root: str | Path, config: 
 def train(method: str, store: Any, out: str | Path, config: BCConfig | None = None, **options: Any) -> Path:
     """Train every BC policy of `method` (mtact | bc-bc | bc-ret | ret-bc) under `out`; returns the
     method directory `out/<method>` that `make_policy(method, store, checkpoint=...)` loads.
-    Options as `train_methods` (demo_ids, embedder, resume, device, progress)."""
+    Options as `train_methods` (demo_ids, tracks, embedder, resume, device, progress)."""
     return train_methods([method], store, out, config, **options)[method]
 
 
