@@ -1,4 +1,4 @@
-"""The `mt3` command line: bench (the main job), sim, demos, explain, train."""
+"""The `mt3` command line: bench (the main job), sim, demos, explain, train, experiment."""
 from __future__ import annotations
 
 import os
@@ -140,6 +140,31 @@ def bench(
     console.print((run_dir / "report.md").read_text())
     console.print(f"[green]wrote[/green] {run_dir}/report.md, results.json, success_by_macro.png, "
                   "failure_causes.png, timings.csv" + (", rerun/*.rrd" if record_rerun else ""))
+
+
+@app.command()
+def experiment(
+    name: str = typer.Argument(..., help="size (demos per task) or diversity (tasks for a fixed demo budget)."),
+    preset: str = typer.Option("cpu", help="cpu (fewer regimes and demos, the tiny BC network; for 2 cores) or full "
+                                           "(the paper's protocol; BC trains on CUDA when there is one)."),
+    seed: int = typer.Option(0, help="Seed of the whole experiment (instances, demo and evaluation scenes)."),
+    methods: str = typer.Option(",".join(("mt3", "mtact", "bc-bc", "bc-ret", "ret-bc")), help="Comma-separated methods."),
+    run_name: Optional[str] = typer.Option(None, "--name", help="Directory under --out (default: NAME-PRESET-sSEED)."),
+    out: str = typer.Option("runs/experiments", help="Parent directory of the experiment directory."),
+    workers: int = typer.Option(1, help="Parallel demo and episode jobs per regime (more: a local Ray instance)."),
+    ray_address: Optional[str] = typer.Option(None, help="Join this Ray cluster (auto or HOST:PORT) instead."),
+) -> None:
+    """The paper's controlled experiments (Fig. 4): every method on the same demos, regime by regime; resumable
+    (rerun the same command to go on)."""
+    from mt3.eval.experiments import protocol, run_experiment
+
+    try:
+        exp_dir = run_experiment(protocol(name, preset), seed=seed, out=out, name=run_name, methods=_csv(methods),
+                                 workers=workers, ray_address=ray_address, progress=rich_progress)
+    except MT3Error as exc:
+        _fail(exc)
+    console.print((exp_dir / "summary.md").read_text())
+    console.print(f"[green]wrote[/green] {exp_dir}/results.json, summary.md, fig4a.png, fig4b.png, fig4c.png, pareto.png")
 
 
 @sim_app.command("tasks")
