@@ -188,3 +188,16 @@ def test_a_one_object_command_matches_by_its_target_noun_within_its_macro_skill(
 class _NoEmbedder:
     def embed(self, texts):
         raise AssertionError("the template lookup must not need the text model")
+
+
+def test_a_command_naming_one_skills_objects_picks_it_among_near_twins() -> None:
+    """The semantic fallback ranks only the skills whose every object the command names, when there are
+    any: a long paraphrase is no longer refused for its twins' closeness (other object, same verb)."""
+    twins = ["wipe plate with towel", "wipe plate with sponge", "wipe shelf with towel", "wipe tray with towel"]
+    m = SkillMatcher(twins)
+    command = "wipe the dirty patch off the dinner plate with the towel"
+    scores = dict(m.scores(command))
+    assert scores["wipe plate with towel"] - max(v for k, v in scores.items() if k != "wipe plate with towel") < m.margin
+    assert m.match(command).skill == "wipe plate with towel"   # the twins alone would have been too close
+    with pytest.raises(UnknownSkillError):   # naming none of them as a whole: the twins still compete
+        m.match("wipe the window clean with the cloth")

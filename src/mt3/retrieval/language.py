@@ -232,10 +232,12 @@ class SkillMatcher:
         self.llm = llm
         self._by_norm: dict[str, str] = {}
         self._one_object: dict[str, tuple[str, str]] = {}   # skill -> (macro, its noun's normal form)
+        self._objects: dict[str, list[str]] = {}   # skill -> the object phrases its name parses to
         for skill in self.skills:
             self._by_norm.setdefault(normalise(skill), skill)
             canon = try_parse(skill)
             if canon is not None:
+                self._objects[skill] = [normalise(o) for o in canon.objects]
                 self._by_norm.setdefault(canon.skill, skill)
                 noun = (nouns or {}).get(skill)
                 if noun and len(canon.objects) == 1:
@@ -279,6 +281,12 @@ class SkillMatcher:
                 return Match(hits[0], "template", 1.0)
         return None
 
+    def _names_objects(self, command: str, skill: str) -> bool:
+        """Whether `command` names every object of `skill` (whole words: "dinner plate" names "plate")."""
+        objects = self._objects.get(skill)
+        text = f" {normalise(command)} "
+        return bool(objects) and all(f" {o} " in text or f" {o}'s " in text or f" {o}s " in text for o in objects)
+
     def scores(self, command: str) -> list[tuple[str, float]]:
         """Semantic similarity of the command to every known skill (max over phrasings), best first."""
         if not self.skills:
@@ -308,6 +316,9 @@ class SkillMatcher:
         ranked = self.scores(command)
         if not ranked:
             raise UnknownSkillError(command, [])
+        named = [(skill, score) for skill, score in ranked if self._names_objects(command, skill)]
+        if named:   # the skills whose every object the command names compete among themselves
+            ranked = named
         best_skill, best = ranked[0]
         runner_up = ranked[1][1] if len(ranked) > 1 else -1.0
         if best >= self.threshold and best - runner_up >= self.margin:
