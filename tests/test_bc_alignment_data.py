@@ -113,10 +113,19 @@ def test_alignment_dataset_reuses_first_frame_cloud_and_points_at_the_goal():
     assert np.all(b["gripper"] == 0)
 
 
-def test_start_region_is_the_paper_cuboid_over_the_workspace():
+def test_start_region_is_the_paper_cuboid_cut_to_the_workspace():
     from mt3.robot.workspace import Workspace
 
-    space = Workspace((1.2, 0.3, 0.6), (1.8, 1.1, 1.0))        # a world whose table is far from the origin
-    lo, hi = alignment_data.start_region(space)
+    roomy = Workspace((1.2, 0.0, 0.6), (1.8, 1.4, 2.0))        # a world whose table is far from the origin
+    lo, hi = alignment_data.start_region(roomy)
     assert np.allclose(np.subtract(hi, lo), alignment_data.START_SIZE_M)
-    assert np.allclose((np.add(lo, hi) / 2)[:2], space.centre[:2]) and np.isclose(lo[2], 0.6 + alignment_data.START_LIFT_M)
+    assert np.allclose((np.add(lo, hi) / 2)[:2], roomy.centre[:2]) and np.isclose(lo[2], 0.6 + alignment_data.START_LIFT_M)
+    # a workspace lower than the cuboid: cut to it, so a BC episode's entry motion stays where the robot may go
+    low = Workspace((1.2, 0.3, 0.6), (1.8, 1.1, 1.0))
+    lo, hi = alignment_data.start_region(low)
+    assert low.contains(np.array([lo, hi])).all()
+    assert np.allclose(lo, (1.35, 0.3, 0.9)) and np.allclose(hi, (1.65, 1.1, 1.0))
+    flat = Workspace((0.0, 0.0, 0.0), (0.2, 0.2, 0.1))        # too low for the lift: the top 5 cm
+    lo, hi = alignment_data.start_region(flat)
+    assert np.isclose(hi[2], 0.1) and np.isclose(lo[2], 0.1 - alignment_data.MIN_START_HEIGHT_M)
+    assert flat.contains(np.array([lo, hi])).all()

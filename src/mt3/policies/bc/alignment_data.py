@@ -1,7 +1,8 @@
 """Synthetic alignment trajectories for the alignment BC policies and MT-ACT+ (paper, Methods
 "Simulating alignment trajectories for behavioural cloning").
 
-Start poses are sampled in a cuboid over the workspace (paper: 30 x 80 x 80 cm; `start_region`); each trajectory is
+Start poses are sampled in a cuboid over the workspace (paper: 30 x 80 x 80 cm, cut to the workspace;
+`start_region`); each trajectory is
 a straight line (slerped orientation) to the demo's first EE pose with waypoints at most `spacing_m`
 apart (uniform spacing, the last one exactly at the goal). Because the BC input is the object cloud
 in the EE frame, every waypoint reuses the demo's first-frame cloud re-expressed in the virtual EE
@@ -32,13 +33,23 @@ def linear_trajectory(T_world_start: np.ndarray, T_world_goal: np.ndarray, spaci
     return out
 
 
+#: The start cuboid is at least this tall (m) where the workspace is too low for `lift`.
+MIN_START_HEIGHT_M = 0.05
+
+
 def start_region(workspace: Workspace, size: tuple[float, float, float] = START_SIZE_M,
                  lift: float = START_LIFT_M) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """The paper's start cuboid (30 x 80 x 80 cm by default) over a workspace: centred on it in x and
-    y, from `lift` m above its floor up; returns (lo, hi) world frame."""
+    y, from `lift` m above its floor up, cut to the workspace (the box a safety monitor lets the arm be
+    sent to: a BC episode first moves into this cuboid, so it must be a place the robot may go; at
+    least MIN_START_HEIGHT_M tall, from the workspace's top down); returns (lo, hi) world frame."""
     c, half = workspace.centre, np.asarray(size, float) / 2
-    lo = np.array([c[0] - half[0], c[1] - half[1], workspace.lo[2] + lift])
-    return tuple(lo.tolist()), tuple((lo + np.array([2 * half[0], 2 * half[1], size[2]])).tolist())
+    ws_lo, ws_hi = np.asarray(workspace.lo, float), np.asarray(workspace.hi, float)
+    lo = np.array([c[0] - half[0], c[1] - half[1], ws_lo[2] + lift])
+    hi = lo + np.array([2 * half[0], 2 * half[1], size[2]])
+    lo, hi = np.maximum(lo, ws_lo), np.minimum(hi, ws_hi)
+    lo[2] = min(lo[2], hi[2] - MIN_START_HEIGHT_M)
+    return tuple(lo.tolist()), tuple(hi.tolist())
 
 
 def sample_start_poses(
