@@ -31,7 +31,8 @@ def regime(n_demos: int, args: argparse.Namespace):
     indices = SEEN[:1] if n_demos < len(SEEN) else SEEN
     if n_demos % len(indices):
         raise SystemExit(f"--demos {n_demos}: use 1 or a multiple of {len(SEEN)} (demos are spread over the instances)")
-    recipe = {"size": args.size, "epochs": args.epochs, "steps": args.max_steps, "patience": args.patience,
+    recipe = {"size": args.size, "epochs": args.epochs, "steps": args.max_steps, "min_steps": args.min_steps,
+              "patience": args.patience,
               "val_fraction": args.val_fraction if n_demos > 1 else 0.0, "eval_every": args.eval_every,
               "trajectories_per_demo": args.trajectories}
     return BenchConfig(name=f"bc-sanity-s{args.seed}-{n_demos}", seed=args.seed, methods=("mt3", *args.methods),
@@ -100,6 +101,7 @@ def main() -> None:
     parser.add_argument("--size", default="cpu", help="BC network preset (tiny, cpu, act)")
     parser.add_argument("--epochs", type=float, default=30.0, help="budget in passes over the training samples")
     parser.add_argument("--max-steps", type=int, default=6000, help="cap on gradient steps per policy")
+    parser.add_argument("--min-steps", type=int, default=1000, help="floor on gradient steps per policy")
     parser.add_argument("--patience", type=int, default=6, help="validations without improvement before stopping")
     parser.add_argument("--eval-every", type=int, default=100)
     parser.add_argument("--val-fraction", type=float, default=0.2)

@@ -34,6 +34,10 @@ def test_the_budget_is_epochs_over_the_samples_capped_by_steps():
     assert BCConfig(epochs=2, batch_size=16, steps=1000).budget(100) == 13
     assert BCConfig(epochs=2, batch_size=16, steps=10).budget(100) == 10
     assert BCConfig(steps=300).budget(100) == 300 == BCConfig(steps=300).budget(10_000)
+    # a floor for a handful of demos (one demo's interaction is ~40 samples), still under the cap
+    assert BCConfig(epochs=2, batch_size=16, steps=1000, min_steps=200).budget(100) == 200
+    assert BCConfig(epochs=2, batch_size=16, steps=1000, min_steps=200).budget(10_000) == 1000
+    assert BCConfig(epochs=2, batch_size=16, steps=150, min_steps=200).budget(100) == 150
     assert BCConfig(epochs=1, batch_size=32).budget(1) == 1
     for bad in (dict(epochs=0), dict(val_fraction=1.0), dict(patience=-1), dict(eval_every=0)):
         with pytest.raises(ConfigError):

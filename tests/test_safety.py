@@ -220,3 +220,20 @@ def test_a_planned_motion_is_refused_for_gripper_chatter_but_not_for_a_grasp(rob
     assert info.value.limit == "min_gripper_interval_s" and info.value.step == 14
     m.check_trajectory(T, chatter, rate_hz=10.0)          # the same samples at 10 Hz are 0.4 s apart
     assert robot.commands == []
+
+
+def test_the_benchs_safety_workspace_joins_the_demos_with_the_scenes_task_space():
+    from types import SimpleNamespace
+
+    from mt3.eval.evaluation import safety_workspace
+    from mt3.geometry import se3
+    from mt3.robot.workspace import Workspace
+
+    demos = Workspace((0.5, -0.1, -0.2), (0.7, 0.1, 0.2))          # one demo's object and its margin
+    world = SimpleNamespace(task_space=(np.array([0.4, -0.4, -0.1]), np.array([0.85, 0.4, 0.3])))
+    ws = safety_workspace(demos, world, np.eye(4))
+    assert np.allclose(ws.lo, (0.4, -0.4, -0.2)) and np.allclose(ws.hi, (0.85, 0.4, 0.3))
+    G = se3.make(np.eye(3), [1.0, 2.0, 0.0])                        # the policy's frame moved by 1, 2 m
+    shifted = safety_workspace(Workspace.from_points([se3.apply(G, np.array([demos.lo, demos.hi]))], margin=0.0),
+                               world, G)
+    assert np.allclose(shifted.lo, (1.4, 1.6, -0.2)) and np.allclose(shifted.hi, (1.85, 2.4, 0.3))

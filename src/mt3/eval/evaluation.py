@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from mt3.errors import SimError
+from mt3.geometry import se3
 from mt3.eval.attribution import SegmentationAudit, Truth, attribute, wrong_decision
 from mt3.eval.faults import EpisodeFault, FaultyCamera, FaultySegmenter, edit_scene, out_of_reach_applies
 from mt3.eval.frames import ShiftedRobot
@@ -33,8 +34,8 @@ class EpisodeSetup:
 
     T_new_world: (4, 4) the frame the policy sees the robot in (`mt3.eval.frames`), None: the simulator's.
     planning_scene: what the robot plans around (`mt3.sim.robot.SimRobot`). workspace: the demos'
-    workspace; given, every command goes through a `SafetyMonitor` over it (the table's height is the
-    scene's, known like the planner's table). audit: the policy's segmenter, wrapped, so that its first
+    workspace; given, every command goes through a `SafetyMonitor` over it joined with the scene's task
+    space (`safety_workspace`; the table's height is the scene's, known like the planner's table). audit: the policy's segmenter, wrapped, so that its first
     mask is scored against the true target. faulty: the `FaultySegmenter` under the audit, for mask
     faults. fault: a name of `mt3.eval.faults.FAULTS` (None: a clean episode). rerun_path: an `.rrd`
     file to record the episode into (the robot is traced below the safety monitor).
@@ -82,6 +83,17 @@ def evaluation_episode(suite: Any, task: Any, k: int, depth_noise: bool = True, 
     raise AssertionError("unreachable")
 
 
+def safety_workspace(demos: Workspace, world: Any, G: np.ndarray) -> Workspace:
+    """Where the bench's monitor lets the arm go: the demos' workspace joined with the scene's task space
+    (the box over the table where tasks are set, what a robot's operator configures), in the policy's
+    frame (G (4, 4)). The demos' workspace alone is too tight for a small store: one demo's object
+    plus 10 cm, while an evaluation scene may put the object anywhere on the table and a policy lift it
+    higher than the first frame shows."""
+    lo, hi = world.task_space
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    return demos.union(Workspace.from_points([se3.apply(G, corners)], margin=0.0))
+
+
 def guarded(robot: Any, workspace: Workspace, table_z: float) -> SafetyMonitor:
     """`robot` behind the bench's safety monitor: default limits over `workspace`, the table at `table_z`."""
     return SafetyMonitor(robot, workspace, SafetyLimits(table_z=table_z))
@@ -110,7 +122,8 @@ def evaluate_episode(policy: Any, method: str, suite: Any, task: Any, k: int, st
 
             robot = trace = TracedRobot(robot)
         if setup.workspace is not None:
-            robot = guarded(robot, setup.workspace, float((G @ [0, 0, TABLE_HEIGHT, 1])[2]))
+            robot = guarded(robot, safety_workspace(setup.workspace, episode.world, G),
+                            float((G @ [0, 0, TABLE_HEIGHT, 1])[2]))
         if setup.faulty is not None:
             setup.faulty.start(fault)
         if setup.audit is not None:

@@ -81,10 +81,10 @@ class Protocol:
 
 #: BC recipes (BenchConfig.bc): the paper's (ACT's network, 1,000 synthetic alignment trajectories per
 #: demo, a long epoch budget with early stopping) and the 2-core one (the tiny network, a short budget).
-FULL_BC = {"size": "act", "trajectories_per_demo": 1000, "epochs": 50.0, "steps": 100_000, "val_fraction": 0.1,
-           "patience": 10, "eval_every": 500}
-CPU_BC = {"size": "tiny", "trajectories_per_demo": 20, "epochs": 20.0, "steps": 1500, "val_fraction": 0.2,
-          "patience": 5, "eval_every": 100}
+FULL_BC = {"size": "act", "trajectories_per_demo": 1000, "epochs": 50.0, "steps": 100_000, "min_steps": 5000,
+           "val_fraction": 0.1, "patience": 10, "eval_every": 500}
+CPU_BC = {"size": "tiny", "trajectories_per_demo": 20, "epochs": 20.0, "steps": 1500, "min_steps": 500,
+          "val_fraction": 0.2, "patience": 5, "eval_every": 100}
 
 
 def _diversity(tasks_per_skill: tuple[int, ...], total: int, skills: tuple[str, ...]) -> tuple[Regime, ...]:

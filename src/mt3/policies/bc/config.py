@@ -96,6 +96,7 @@ class BCConfig:
     # the budget in passes over the training samples: ceil(epochs x samples / batch_size) steps (at most `steps`),
     # so it scales with the data; None: a fixed `steps`
     epochs: float | None = None
+    min_steps: int = 0  # with `epochs`, at least this many steps (a few demos are a few hundred samples)
     val_fraction: float = 0.0  # demos held out for validation (>= 1 when > 0 and >= 2 demos; 0: none)
     eval_every: int = 100  # steps between validation losses (the best weights are kept)
     patience: int = 0  # stop after this many validations without improvement (0: train the whole budget)
@@ -116,6 +117,8 @@ class BCConfig:
                 raise ConfigError(f"BCConfig.{name} must be > 0, got {getattr(self, name)!r}")
         if self.trajectories_per_demo < 0:
             raise ConfigError("BCConfig.trajectories_per_demo must be >= 0")
+        if self.min_steps < 0:
+            raise ConfigError(f"BCConfig.min_steps must be >= 0, got {self.min_steps}")
         if self.epochs is not None and not self.epochs > 0:
             raise ConfigError(f"BCConfig.epochs must be > 0 (or None for a fixed number of steps), got {self.epochs}")
         if not 0.0 <= self.val_fraction < 1.0 or self.eval_every < 1 or self.patience < 0:
@@ -171,10 +174,12 @@ class BCConfig:
         return BCConfig.from_dict({**self.to_dict(), **changes})
 
     def budget(self, n_samples: int) -> int:
-        """Training steps for `n_samples` samples: `steps`, or with `epochs` that many passes (capped by `steps`)."""
+        """Training steps for `n_samples` samples: `steps`, or with `epochs` that many passes, at least
+        `min_steps` and at most `steps`."""
         if self.epochs is None:
             return self.steps
-        return int(min(self.steps, max(1, math.ceil(self.epochs * n_samples / self.batch_size))))
+        passes = math.ceil(self.epochs * n_samples / self.batch_size)
+        return int(min(self.steps, max(1, self.min_steps, passes)))
 
     def sized(self, size: str) -> BCConfig:
         """This recipe with the network of a `MODEL_SIZES` preset (tiny, cpu, act)."""

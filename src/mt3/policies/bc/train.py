@@ -205,7 +205,7 @@ def _save_state(path: Path, model: BCModel, optim: torch.optim.Optimizer, rng: n
 
 
 # may change between runs (e.g. train longer)
-RESUME_FREE_KEYS = ("steps", "epochs", "patience", "log_every", "checkpoint_every")
+RESUME_FREE_KEYS = ("steps", "epochs", "min_steps", "patience", "log_every", "checkpoint_every")
 
 
 def _resumable(config: dict[str, Any]) -> dict[str, Any]:
