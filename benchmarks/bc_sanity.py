@@ -5,8 +5,8 @@ one demo, else 5 with demos spread evenly): it records the demos, trains every B
 those demos with the recipe given (an epoch budget, early stopping on held-out demos, the best weights
 kept), and evaluates each method on fresh scenes of the same seen instances (seeds the demos did not
 use), ~`--episodes` per regime. MT3 runs beside them from the same demos, as the reference. Prints the
-success curve with Wilson intervals and the training time per regime (CPU seconds of this process:
-the training runs in it); writes `<out>/bc_sanity.json` and `<out>/bc_sanity.png`.
+success curve with Wilson intervals, the gradient steps each policy took and the training time of
+this invocation (a regime resumed from its checkpoints only re-reads them); writes `<out>/bc_sanity.json` and `<out>/bc_sanity.png`.
 
     .venv/bin/python benchmarks/bc_sanity.py                            # 1, 5, 20, 50 demos, seed 0
     .venv/bin/python benchmarks/bc_sanity.py --demos 1 5 --episodes 10  # a quicker look
@@ -128,15 +128,16 @@ def main() -> None:
               + f"; training {phase.get('training', 0):.0f} s", flush=True)
     methods = ["mt3", *args.methods]
     print(f"\n'{SKILL}', seed {args.seed}, BC recipe {config.bc}")
-    print("| demos | " + " | ".join(methods) + " | BC training (s, wall) |")
-    print("|---|" + "---|" * len(methods) + "---|")
+    print("| demos | " + " | ".join(methods) + " | BC steps (full / alignment / interaction) | training (s, this run) |")
+    print("|---|" + "---|" * len(methods) + "---|---|")
     for row in rows:
         cells = []
         for m in methods:
             s, k = row["success"][m]
             p = wilson_interval(s, k)
             cells.append(f"{100 * p.rate:.0f}% ({s}/{k}) [{100 * p.low:.0f}, {100 * p.high:.0f}]")
-        print(f"| {row['demos']} | " + " | ".join(cells) + f" | {row['training_s'] or 0:.0f} |")
+        steps = " / ".join(str(row["policies"].get(p, {}).get("steps", "-")) for p in ("full", "alignment", "interaction"))
+        print(f"| {row['demos']} | " + " | ".join(cells) + f" | {steps} | {row['training_s'] or 0:.0f} |")
     (args.out / "bc_sanity.json").write_text(json.dumps({"skill": SKILL, "seed": args.seed, "recipe": config.bc,
                                                          "rows": rows}, indent=1))
     plot(rows, methods, args.out / "bc_sanity.png")
