@@ -186,3 +186,15 @@ def test_a_scripted_demo_records_the_mug_rising_in_its_track():
     heights = np.array([c[:, 2].mean() for c in track.clouds])
     assert heights[-1] - heights[0] > 0.05   # picked up
     assert abs(heights[1] - heights[0]) < 0.005   # still on the table while the gripper approaches
+
+
+def test_a_run_records_tracks_only_when_it_trains_closed_loop_bc():
+    from mt3.errors import ConfigError
+    from mt3.eval.runner import BenchConfig, tracks_needed
+
+    assert tracks_needed(BenchConfig(methods=("mt3", "mtact")))
+    assert not tracks_needed(BenchConfig(methods=("mt3",)))
+    assert not tracks_needed(BenchConfig(methods=("mt3", "mtact"), checkpoints={"mtact": "trained/elsewhere"}))
+    assert not tracks_needed(BenchConfig(methods=("mtact",), bc={"closed_loop": False}))
+    with pytest.raises(ConfigError, match="unknown BCConfig keys"):   # a wrong recipe fails before any demo
+        BenchConfig(methods=("mtact",), bc={"epoch": 3})

@@ -32,11 +32,11 @@ import numpy as np
 from mt3.api import (DEFAULT_ENCODER, DEFAULT_ESTIMATOR, DEFAULT_SEGMENTER, ENCODER_CHOICES, ESTIMATOR_CHOICES,
                      SEGMENTER_CHOICES, default_components, derived_workspace, embed_store)
 from mt3.config import plain_fields
+from mt3.data.track import load_tracks
 from mt3.errors import ConfigError, JournalError, SegmentationFailed, SimError
 from mt3.eval.attribution import SegmentationAudit
 from mt3.eval.evaluation import EpisodeSetup, evaluate_episode, fault_applies
 from mt3.eval.faults import FaultySegmenter, break_store, check_faults
-from mt3.data.track import load_tracks
 from mt3.eval.frames import shifted_demo, shifted_track, world_shift
 from mt3.eval.journal import EpisodeJournal, episode_key, plain_record
 from mt3.eval.parallel import executor
@@ -318,10 +318,14 @@ def _record(ex, config: BenchConfig, suite, seen: list, store, progress: Progres
 TRACK_EVERY = 3
 
 
+def untrained_methods(config: BenchConfig) -> list[str]:
+    """The run's BC methods without a given checkpoint: trained here, on the run's demos."""
+    return [m for m in config.methods if m != "mt3" and m not in config.checkpoints]
+
+
 def tracks_needed(config: BenchConfig) -> bool:
     """Whether the run trains a closed-loop BC policy here (its demos then record object tracks)."""
-    untrained = [m for m in config.methods if m != "mt3" and m not in config.checkpoints]
-    return bool(untrained) and bc_recipe(config.bc).closed_loop
+    return bool(untrained_methods(config)) and bc_recipe(config.bc).closed_loop
 
 
 def _in_order(results) -> Any:
@@ -338,7 +342,7 @@ def _checkpoints(config: BenchConfig, store, run_dir: Path) -> dict[str, str]:
     """Every BC method's checkpoint: given, or trained here on the run's demos (resuming a training
     a killed run left)."""
     checkpoints = dict(config.checkpoints)
-    untrained = [m for m in config.methods if m != "mt3" and m not in checkpoints]
+    untrained = untrained_methods(config)
     if untrained:  # BC baselines learn from the same demos, with the small default recipe
         from mt3.policies.bc.train import train_methods
 
