@@ -18,7 +18,7 @@ import torch
 import torch.nn.functional as F
 
 from mt3.perception.models.segmenter_net import SegmenterConfig, SegmenterNet, image_tensor, mask_loss
-from mt3.perception.training import TrainConfig, TrainResult, fit, pick_device
+from mt3.perception.training import TrainConfig, TrainResult, fit, pick_device, seeded_model
 
 
 class SegmentationViews(Protocol):
@@ -104,7 +104,7 @@ def train_segmenter(config: SegmenterTrainConfig, out: str | Path, train_data: S
     """Train a SegmenterNet on ``train_data``; validate on each of ``val_data`` (name -> views)."""
     tc = config.train
     device = pick_device(tc.device)
-    model = SegmenterNet(config.model).to(device)
+    model = seeded_model(SegmenterNet, config.model, tc, device)
 
     def step(rng: np.random.Generator) -> dict[str, torch.Tensor]:
         images, text, target = segmentation_batch(train_data, nouns, tc.batch_size, config.present_share, rng, device,

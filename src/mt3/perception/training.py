@@ -137,7 +137,7 @@ def train_encoder(config: EncoderTrainConfig, out: str | Path, train_data: Views
     """Train an OccupancyEncoder on ``train_data``; validate on each of ``val_data`` (name -> views)."""
     tc = config.train
     device = pick_device(tc.device)
-    model = OccupancyEncoder(config.model).to(device)
+    model = seeded_model(OccupancyEncoder, config.model, tc, device)
 
     def step(rng: np.random.Generator) -> dict[str, torch.Tensor]:
         pts, q, occ = encoder_batch(train_data, config.model, tc.n_queries, tc.batch_size, rng, device)
@@ -225,7 +225,7 @@ def train_pose(config: PoseTrainConfig, out: str | Path, train_data: Views,
     """Train a PoseRegressor on view pairs of ``train_data``; validate on each of ``val_data``."""
     tc = config.train
     device = pick_device(tc.device)
-    model = PoseRegressor(config.model).to(device)
+    model = seeded_model(PoseRegressor, config.model, tc, device)
 
     def step(rng: np.random.Generator) -> dict[str, torch.Tensor]:
         pb = pose_batch(train_data, config.model, tc.batch_size, rng, device)
@@ -246,6 +246,13 @@ def lr_factor(step: int, tc: TrainConfig, elapsed_s: float) -> float:
         progress = max(progress, elapsed_s / tc.max_time_s)
     warm = min(1.0, (step + 1) / max(1, tc.steps // 20))
     return warm * (0.05 + 0.95 * 0.5 * (1.0 + math.cos(math.pi * min(progress, 1.0))))
+
+
+def seeded_model(model_cls: type, model_config: Any, train: Any, device: Any) -> Any:
+    """`model_cls(model_config)` on `device`, initialised from `train.seed` (a TrainConfig), not from whatever
+    the process drew from torch's generator before."""
+    torch.manual_seed(train.seed)
+    return model_cls(model_config).to(device)
 
 
 def fit(model: SavableModel, config: Any,
