@@ -223,7 +223,8 @@ def _siblings(exp_dir: Path) -> list[tuple[dict[str, Any], list[dict[str, Any]]]
     out = []
     for path in sorted(exp_dir.parent.glob("*/results.json")):
         data = json.loads(path.read_text())
-        out.append((data["meta"], data["rows"]))
+        if isinstance(data, dict) and {"meta", "rows"} <= set(data):   # an experiment's, not a bench run's
+            out.append((data["meta"], data["rows"]))
     return out
 
 
