@@ -43,13 +43,9 @@ def regime(n_demos: int, args: argparse.Namespace):
 
 def seen_success(results: dict) -> dict[str, tuple[int, int]]:
     """{method: (successes, episodes)} over the seen tasks of a run's results.json."""
-    out: dict[str, list[int]] = {}
-    for e in results["episodes"]:
-        if e["split"] == "seen" and not e.get("fault"):
-            s = out.setdefault(e["method"], [0, 0])
-            s[0] += bool(e["success"])
-            s[1] += 1
-    return {m: (s, n) for m, (s, n) in out.items()}
+    from mt3.eval.experiment_report import success_counts
+
+    return {m: tuple(cells["seen"]) for m, cells in success_counts(results["episodes"]).items()}
 
 
 def training_summary(run_dir: Path) -> dict[str, dict]:
@@ -70,19 +66,12 @@ def plot(rows: list[dict], methods: list[str], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from mt3.eval.experiment_report import errorbar
     from mt3.eval.stats import wilson_interval
 
     fig, ax = plt.subplots(figsize=(5, 3.5))
     for method in methods:
-        xs, ys, lo, hi = [], [], [], []
-        for row in rows:
-            s, n = row["success"][method]
-            p = wilson_interval(s, n)
-            xs.append(row["demos"])
-            ys.append(100 * p.rate)
-            lo.append(max(0.0, 100 * (p.rate - p.low)))
-            hi.append(max(0.0, 100 * (p.high - p.rate)))
-        ax.errorbar(xs, ys, yerr=[lo, hi], marker="o", capsize=3, label=method)
+        errorbar(ax, [r["demos"] for r in rows], [wilson_interval(*r["success"][method]) for r in rows], label=method)
     ax.set_xscale("log")
     ax.set_xticks([r["demos"] for r in rows], [str(r["demos"]) for r in rows])
     ax.axhline(70, color="grey", ls=":", lw=1)
@@ -110,6 +99,7 @@ def main() -> None:
     parser.add_argument("--resume", action="store_true", help="keep finished regimes' runs (same settings)")
     args = parser.parse_args()
     os.environ.setdefault("MUJOCO_GL", "egl")
+    from mt3.eval.experiment_report import percent
     from mt3.eval.runner import run_bench
     from mt3.eval.stats import wilson_interval
 
@@ -131,11 +121,7 @@ def main() -> None:
     print("| demos | " + " | ".join(methods) + " | BC steps (full / alignment / interaction) | training (s, this run) |")
     print("|---|" + "---|" * len(methods) + "---|---|")
     for row in rows:
-        cells = []
-        for m in methods:
-            s, k = row["success"][m]
-            p = wilson_interval(s, k)
-            cells.append(f"{100 * p.rate:.0f}% ({s}/{k}) [{100 * p.low:.0f}, {100 * p.high:.0f}]")
+        cells = [percent(wilson_interval(*row["success"][m])) for m in methods]
         steps = " / ".join(str(row["policies"].get(p, {}).get("steps", "-")) for p in ("full", "alignment", "interaction"))
         print(f"| {row['demos']} | " + " | ".join(cells) + f" | {steps} | {row['training_s'] or 0:.0f} |")
     (args.out / "bc_sanity.json").write_text(json.dumps({"skill": SKILL, "seed": args.seed, "recipe": config.bc,

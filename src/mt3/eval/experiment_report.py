@@ -25,6 +25,18 @@ PHASE_GROUPS = {"alignment": {"Ret": ("ret-bc", "mt3"), "BC": ("bc-bc", "bc-ret"
 SPLITS = ("seen", "unseen")
 
 
+def success_counts(episodes: Iterable[dict[str, Any]]) -> dict[str, dict[str, list[int]]]:
+    """{method: {"seen" | "unseen": [successes, episodes]}} over a bench run's clean (fault-free) episodes."""
+    out: dict[str, dict[str, list[int]]] = {}
+    for e in episodes:
+        if e.get("fault"):
+            continue
+        cell = out.setdefault(e["method"], {"seen": [0, 0], "unseen": [0, 0]})[e["split"]]
+        cell[0] += bool(e["success"])
+        cell[1] += 1
+    return out
+
+
 def pooled(row: dict[str, Any], methods: Iterable[str], splits: Iterable[str] = SPLITS) -> Proportion:
     """Successes over episodes of `methods` on `splits` in one regime row, with its Wilson interval."""
     s = n = 0
@@ -61,7 +73,7 @@ def phases(rows: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
     return out
 
 
-def _pct(p: Proportion) -> str:
+def percent(p: Proportion) -> str:
     return f"{100 * p.rate:.0f}% [{100 * p.low:.0f}, {100 * p.high:.0f}] ({p.successes}/{p.n})" if p.n else "n/a"
 
 
@@ -77,7 +89,7 @@ def claims(meta: dict[str, Any], rows: list[dict[str, Any]]) -> list[tuple[str, 
             best = max((pooled(by_x[50], [m]) for m in bc_methods), key=lambda p: p.rate, default=None)
             holds = best is not None and mt3.rate > best.rate
             out.append((claim, "holds" if holds else "does not hold",
-                        f"MT3 at 3: {_pct(mt3)}; best BC at 50: {_pct(best) if best else 'n/a'}"))
+                        f"MT3 at 3: {percent(mt3)}; best BC at 50: {percent(best) if best else 'n/a'}"))
         else:
             out.append((claim, "not measured", "this preset has no 3- and 50-demo regimes"))
     dec = decomposition(rows)
@@ -85,7 +97,7 @@ def claims(meta: dict[str, Any], rows: list[dict[str, Any]]) -> list[tuple[str, 
         wins = [d for d in dec if d["decomposed"].rate > d["monolithic"].rate]
         gaps = [d["decomposed"].rate - d["monolithic"].rate for d in dec]
         verdict = "holds" if len(wins) == len(dec) else "does not hold"
-        evidence = "; ".join(f"{d['regime']}: {_pct(d['decomposed'])} vs {_pct(d['monolithic'])}, p={d['p']}" for d in dec)
+        evidence = "; ".join(f"{d['regime']}: {percent(d['decomposed'])} vs {percent(d['monolithic'])}, p={d['p']}" for d in dec)
         out.append(("decomposition beats monolithic BC (MT-ACT+) in every regime", verdict, evidence))
         if meta["experiment"] == "size" and len(dec) > 1:
             out.append(("... most of all with the fewest demos", "holds" if gaps[0] >= max(gaps) else "does not hold",
@@ -95,17 +107,17 @@ def claims(meta: dict[str, Any], rows: list[dict[str, Any]]) -> list[tuple[str, 
             continue
         wins = sum(e["Ret"].rate > e["BC"].rate for e in entries)
         out.append((f"retrieval beats BC for {phase}", "holds" if wins == len(entries) else "does not hold",
-                    "; ".join(f"{e['regime']}: Ret {_pct(e['Ret'])} vs BC {_pct(e['BC'])}, p={e['p']}" for e in entries)))
+                    "; ".join(f"{e['regime']}: Ret {percent(e['Ret'])} vs BC {percent(e['BC'])}, p={e['p']}" for e in entries)))
     if meta["experiment"] == "diversity" and len(rows) > 1:
         first, last = rows[0], rows[-1]
         if "mtact" in first["success"]:
             a, b = pooled(first, ["mtact"]), pooled(last, ["mtact"])
             out.append(("with more tasks MT-ACT+ gains", "holds" if b.rate > a.rate else "does not hold",
-                        f"{first['n_tasks']} tasks: {_pct(a)}; {last['n_tasks']} tasks: {_pct(b)}"))
+                        f"{first['n_tasks']} tasks: {percent(a)}; {last['n_tasks']} tasks: {percent(b)}"))
         if "mt3" in first["success"]:
             a, b = pooled(first, ["mt3"], ["seen"]), pooled(last, ["mt3"], ["seen"])
             out.append(("with more tasks MT3's seen success drops", "holds" if b.rate < a.rate else "does not hold",
-                        f"{first['n_tasks']} tasks: {_pct(a)}; {last['n_tasks']} tasks: {_pct(b)}"))
+                        f"{first['n_tasks']} tasks: {percent(a)}; {last['n_tasks']} tasks: {percent(b)}"))
     return out
 
 
@@ -120,7 +132,7 @@ def summary_markdown(meta: dict[str, Any], rows: list[dict[str, Any]]) -> str:
                   "| regime | tasks | demos/task | " + " | ".join(methods) + " |",
                   "|---|---|---|" + "---|" * len(methods)]
         for r in rows:
-            cells = [_pct(pooled(r, [m], [split])) for m in methods]
+            cells = [percent(pooled(r, [m], [split])) for m in methods]
             lines.append(f"| {r['regime']} | {r['n_tasks']} | {r['demos_per_task']} | " + " | ".join(cells) + " |")
         lines.append("")
     lines += ["## The paper's claims here", "", "| claim | here | evidence |", "|---|---|---|"]
@@ -139,7 +151,8 @@ def _plot():
     return plt
 
 
-def _errorbar(ax, xs, props: list[Proportion], **style) -> None:
+def errorbar(ax, xs, props: list[Proportion], **style) -> None:
+    """Success (%) against xs with Wilson error bars (n/a points left out)."""
     ys = [100 * p.rate if p.n else float("nan") for p in props]
     lo = [max(0.0, 100 * (p.rate - p.low)) if p.n else 0 for p in props]
     hi = [max(0.0, 100 * (p.high - p.rate)) if p.n else 0 for p in props]
@@ -157,7 +170,7 @@ def plot_fig4a(meta: dict[str, Any], rows: list[dict[str, Any]], path: Path) -> 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
     for ax, split in zip(axes, SPLITS):
         for m in meta["methods"]:
-            _errorbar(ax, [r["x"] for r in rows], [pooled(r, [m], [split]) for r in rows], label=m)
+            errorbar(ax, [r["x"] for r in rows], [pooled(r, [m], [split]) for r in rows], label=m)
         _axes(ax, meta, rows, f"{split} tasks")
     axes[0].legend()
     fig.tight_layout()
@@ -170,8 +183,8 @@ def plot_fig4b(meta: dict[str, Any], rows: list[dict[str, Any]], path: Path) -> 
     dec = decomposition(rows)
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
     xs = [d["x"] for d in dec]
-    _errorbar(ax, xs, [d["decomposed"] for d in dec], label="decomposition (MT3, Ret-BC, BC-Ret, BC-BC)")
-    _errorbar(ax, xs, [d["monolithic"] for d in dec], label="monolithic (MT-ACT+)")
+    errorbar(ax, xs, [d["decomposed"] for d in dec], label="decomposition (MT3, Ret-BC, BC-Ret, BC-BC)")
+    errorbar(ax, xs, [d["monolithic"] for d in dec], label="monolithic (MT-ACT+)")
     for d in dec:
         ax.annotate(f"p={d['p']:.2g}", (d["x"], 100), ha="center", fontsize=7)
     _axes(ax, meta, rows, "decomposition vs monolithic BC")
@@ -187,7 +200,7 @@ def plot_fig4c(meta: dict[str, Any], rows: list[dict[str, Any]], path: Path) -> 
     for ax, (phase, entries) in zip(axes, phases(rows).items()):
         for group in ("Ret", "BC"):
             members = ", ".join(PHASE_GROUPS[phase][group])
-            _errorbar(ax, [e["x"] for e in entries], [e[group] for e in entries], label=f"{group} ({members})")
+            errorbar(ax, [e["x"] for e in entries], [e[group] for e in entries], label=f"{group} ({members})")
         _axes(ax, meta, rows, phase)
         ax.legend(fontsize=7)
     fig.tight_layout()

@@ -127,16 +127,11 @@ def regime_config(proto: Protocol, regime: Regime, seed: int, out: Path, methods
 
 def regime_result(proto: Protocol, regime: Regime, results: dict[str, Any]) -> dict[str, Any]:
     """One regime's row of results.json: {method: {split: [successes, episodes]}} and its sizes."""
-    success: dict[str, dict[str, list[int]]] = {}
-    for e in results["episodes"]:
-        if e.get("fault"):
-            continue
-        cell = success.setdefault(e["method"], {"seen": [0, 0], "unseen": [0, 0]})[e["split"]]
-        cell[0] += bool(e["success"])
-        cell[1] += 1
+    from mt3.eval.experiment_report import success_counts
+
     return {"regime": regime.label, "x": proto.x(regime), "demos_per_task": regime.demos_per_task,
             "n_tasks": proto.n_tasks(regime), "n_demos": results["config"].get("n_demos"),
-            "success": success, "wall_time_s": results["config"].get("wall_time_s"),
+            "success": success_counts(results["episodes"]), "wall_time_s": results["config"].get("wall_time_s"),
             "phase_s": results["config"].get("execution", {}).get("phase_s")}
 
 

@@ -281,10 +281,10 @@ class SkillMatcher:
                 return Match(hits[0], "template", 1.0)
         return None
 
-    def _names_objects(self, command: str, skill: str) -> bool:
-        """Whether `command` names every object of `skill` (whole words: "dinner plate" names "plate")."""
+    def _names_objects(self, text: str, skill: str) -> bool:
+        """Whether `text` (a normalised command in spaces) names every object of `skill` (whole words:
+        "dinner plate" names "plate")."""
         objects = self._objects.get(skill)
-        text = f" {normalise(command)} "
         return bool(objects) and all(f" {o} " in text or f" {o}'s " in text or f" {o}s " in text for o in objects)
 
     def scores(self, command: str) -> list[tuple[str, float]]:
@@ -316,7 +316,8 @@ class SkillMatcher:
         ranked = self.scores(command)
         if not ranked:
             raise UnknownSkillError(command, [])
-        named = [(skill, score) for skill, score in ranked if self._names_objects(command, skill)]
+        text = f" {normalise(command)} "
+        named = [(skill, score) for skill, score in ranked if self._names_objects(text, skill)]
         if named:   # the skills whose every object the command names compete among themselves
             ranked = named
         best_skill, best = ranked[0]
