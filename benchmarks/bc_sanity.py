@@ -6,7 +6,9 @@ those demos with the recipe given (an epoch budget, early stopping on held-out d
 kept), and evaluates each method on fresh scenes of the same seen instances (seeds the demos did not
 use), ~`--episodes` per regime. MT3 runs beside them from the same demos, as the reference. Prints the
 success curve with Wilson intervals, the gradient steps each policy took and the training time of
-this invocation (a regime resumed from its checkpoints only re-reads them); writes `<out>/bc_sanity.json` and `<out>/bc_sanity.png`.
+this invocation (a regime resumed from its checkpoints only re-reads them), and the offline closed-loop
+check of each regime's alignment policy (`mt3.policies.bc.alignment_check`: does it reach its own goals
+from its own start distribution, with a perfect controller?); writes `<out>/bc_sanity.json` and `<out>/bc_sanity.png`.
 
     .venv/bin/python benchmarks/bc_sanity.py                            # 1, 5, 20, 50 demos, seed 0
     .venv/bin/python benchmarks/bc_sanity.py --demos 1 5 --episodes 10  # a quicker look
@@ -58,6 +60,25 @@ def training_summary(run_dir: Path) -> dict[str, dict]:
         out[path.stem] = {k: meta.get(k) for k in ("n_demos", "n_val_demos", "n_samples", "steps", "budget",
                                                       "best_step", "best_val")}
     return out
+
+
+def alignment_check(run_dir: Path, n: int) -> dict | None:
+    """The offline closed-loop check (`mt3.policies.bc.alignment_check`) of the regime's alignment policy
+    on its held-out demos (its training demos when none were held out); None without one."""
+    from mt3.data.store import DemoStore
+    from mt3.policies.bc.alignment_check import check_alignment, summarise
+    from mt3.policies.bc.model import BCModel
+    from mt3.policies.bc.train import load_sources, split_demos
+    from mt3.retrieval.text_embedding import TextEmbedder
+
+    path = run_dir / "checkpoints" / "policies" / "alignment.pt"
+    if not path.is_file():
+        return None
+    model = BCModel.from_pretrained(path, device="cpu").eval()
+    sources = load_sources(DemoStore(run_dir / "store", create=False), None, model.config.cloud_voxel_m)
+    train, val = split_demos(sources, model.config.val_fraction, model.config.seed)
+    return {"demos": "held out" if val else "training",
+            **summarise(check_alignment(model, val or train, TextEmbedder(), n=n, seed=model.config.seed))}
 
 
 def plot(rows: list[dict], methods: list[str], path: Path) -> None:
@@ -113,17 +134,22 @@ def main() -> None:
         phase = results["config"]["execution"]["phase_s"]
         rows.append({"demos": n, "success": seen_success(results), "training_s": phase.get("training"),
                      "run_wall_s": round(time.perf_counter() - t0, 1), "run_cpu_s": round(time.process_time() - cpu0, 1),
-                     "policies": training_summary(run_dir), "run": str(run_dir)})
+                     "policies": training_summary(run_dir), "alignment_check": alignment_check(run_dir, args.episodes),
+                     "run": str(run_dir)})
         print(f"{n} demos: " + ", ".join(f"{m} {s}/{k}" for m, (s, k) in rows[-1]["success"].items())
               + f"; training {phase.get('training', 0):.0f} s", flush=True)
     methods = ["mt3", *args.methods]
     print(f"\n'{SKILL}', seed {args.seed}, BC recipe {config.bc}")
-    print("| demos | " + " | ".join(methods) + " | BC steps (full / alignment / interaction) | training (s, this run) |")
-    print("|---|" + "---|" * len(methods) + "---|---|")
+    print("| demos | " + " | ".join(methods) + " | BC steps (full / alignment / interaction) | training (s, this run) "
+          "| alignment check: reached, final mm / deg (median) |")
+    print("|---|" + "---|" * len(methods) + "---|---|---|")
     for row in rows:
         cells = [percent(wilson_interval(*row["success"][m])) for m in methods]
         steps = " / ".join(str(row["policies"].get(p, {}).get("steps", "-")) for p in ("full", "alignment", "interaction"))
-        print(f"| {row['demos']} | " + " | ".join(cells) + f" | {steps} | {row['training_s'] or 0:.0f} |")
+        check = row["alignment_check"]
+        checked = "-" if check is None else (f"{check['reached']:.0%} of {check['n']}, "
+                                             f"{check['final_mm_median']:.0f} / {check['final_deg_median']:.0f}")
+        print(f"| {row['demos']} | " + " | ".join(cells) + f" | {steps} | {row['training_s'] or 0:.0f} | {checked} |")
     (args.out / "bc_sanity.json").write_text(json.dumps({"skill": SKILL, "seed": args.seed, "recipe": config.bc,
                                                          "rows": rows}, indent=1))
     plot(rows, methods, args.out / "bc_sanity.png")

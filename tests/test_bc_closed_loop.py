@@ -198,3 +198,31 @@ def test_a_run_records_tracks_only_when_it_trains_closed_loop_bc():
     assert not tracks_needed(BenchConfig(methods=("mtact",), bc={"closed_loop": False}))
     with pytest.raises(ConfigError, match="unknown BCConfig keys"):   # a wrong recipe fails before any demo
         BenchConfig(methods=("mtact",), bc={"epoch": 3})
+
+
+@pytest.mark.parametrize("terminal, ends", [([0.0, 0.9, 1.0], True), ([0.0, 0.1, 1.0], False)])
+def test_a_phase_ends_on_reaching_the_pose_its_chunk_calls_the_last(terminal, ends):
+    """terminal[1] >= threshold: the chunk's first pose is the trajectory's last, so the phase ends once
+    it is reached, with no further query; below it, the phase queries again."""
+    demo = _in_task_space(synthetic_demo(0, skill="pick up mug"))
+    robot = KinematicRobot(demo, demo.T_world_ee[0])
+    phase = BCPhase(_model(), role="interaction", skills={"pick up mug": "mug"}, segmenter=components()["segmenter"],
+                    embedder=_Embedder(), rollout=RolloutConfig(max_speed_m_s=0.03))
+    phase.reset(robot.capture(), "pick up the mug", Plan(method="test", command="pick up the mug"))
+    goal = se3.make(np.eye(3), [0.0, 0.0, 0.004]) @ demo.T_world_ee[0]
+
+    def scripted(T):
+        phase.n_queries += 1
+        return np.stack([goal] * 3), np.zeros(3), np.asarray(terminal)
+
+    phase.query = scripted
+    actions = []
+    for _ in range(6):
+        action = phase.act(robot.capture())
+        if action is None:
+            break
+        actions.append(action)
+        robot.servo(action.T_world_ee)
+    reached = se3.translation_distance(robot.capture().T_world_ee, goal)
+    assert reached <= phase.rollout.reach_tol_m and len(actions) >= 3   # it went to the last pose
+    assert (action is None) == ends and (phase.n_queries == 1) == ends

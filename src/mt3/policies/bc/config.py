@@ -72,8 +72,11 @@ class BCConfig:
     n_drop_clusters: int = 4
     drop_prob: float = 0.5  # probability a sample gets the cluster masking
     point_noise_m: float = 0.002
-    history_noise_m: float = 0.001
-    history_noise_rad: float = 0.01
+    # noise on the history labels (paper: Gaussian, size not given). Half a waypoint's spacing: on a straight
+    # synthetic alignment line the history alone gives the next step, and with 1 mm / 0.01 rad the policy
+    # learned to copy its own past and spun about its approach axis closed loop (`alignment_check`)
+    history_noise_m: float = 0.005
+    history_noise_rad: float = 0.05
     perturb_trans_m: float = 0.009  # interaction samples only (paper: 0.9 cm, 5 deg)
     perturb_rot_deg: float = 5.0
     # --- network (ACT-style transformer CVAE, FiLM on PointNet++ features) ---

@@ -4,7 +4,8 @@
 cloud (world frame) in the current EE frame, adds the task embedding and the history of the last h
 waypoints (relative poses), predicts a chunk of k relative poses + gripper + terminal (z = 0), and
 servos towards the first pose of the chunk at a bounded speed; it re-queries once that pose is
-reached. The terminal output ends the phase. Closed loop (interaction and full policies by default) it
+reached. The terminal output ends the phase: once it says the chunk's first pose is the last, that
+pose is reached and the phase ends (`chunk_ends`). Closed loop (interaction and full policies by default) it
 re-segments the target from a fresh image before every query, and asks for no image in between.
 
 Methods (paper, Fig. 2B): BC-BC = PhasedPolicy(BC alignment, BC interaction); BC-Ret = PhasedPolicy(BC
@@ -63,6 +64,31 @@ class RolloutConfig:
             raise ConfigError("RolloutConfig needs 0 < terminal_threshold < 1 and gripper_settle_steps >= 0")
 
 
+def chunk_ends(terminal: np.ndarray, threshold: float) -> tuple[bool, bool]:
+    """From a chunk's terminal probabilities (k,): (the trajectory has ended here, it ends at the chunk's
+    first pose). The second reads the label as trained: terminal[j] is 1 where waypoint j runs past the
+    last one, so terminal[1] says the first pose is the last. Waiting for terminal[0] alone asks the
+    policy to know it sits exactly on its goal; within a few mm it keeps predicting "one more step"."""
+    return bool(terminal[0] >= threshold), bool(len(terminal) > 1 and terminal[1] >= threshold)
+
+
+def predict_chunk(model: BCModel, T_world_ee: np.ndarray, past: list[np.ndarray], points_world: np.ndarray,
+                  text: torch.Tensor, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One query of a BC policy at EE pose T_world_ee (4,4): the poses it queried at before (oldest first;
+    the last h are its history), the target's cloud (P,3) world and the task embedding (1,D). Returns the
+    chunk as world targets (k,4,4), gripper probabilities (k,) and terminal probabilities (k,)."""
+    cfg = model.config
+    recent = past[-cfg.history:][::-1] or [T_world_ee]  # most recent first
+    recent = recent + [recent[-1]] * (cfg.history - len(recent))
+    history = relative_vecs(T_world_ee, np.stack(recent)).astype(np.float32)
+    points_ee = se3.apply(se3.inverse(T_world_ee), resample(points_world, cfg.n_points, rng))
+    device = next(model.parameters()).device
+    rel, grip, term = model.predict(torch.as_tensor(points_ee[None], device=device, dtype=torch.float32),
+                                    torch.as_tensor(history[None], device=device), text.to(device))
+    targets = T_world_ee @ vec_to_pose(rel[0].cpu().numpy().astype(np.float64))
+    return targets, grip[0].cpu().numpy(), term[0].cpu().numpy()
+
+
 class BCPhase:
     """One BC policy as a Phase; `act` returns None once the terminal output fires.
 
@@ -101,6 +127,7 @@ class BCPhase:
         self._settle = 0
         self._steps_on_target = 0
         self._finished = False
+        self._last = False   # the current target is the trajectory's last pose (`chunk_ends`)
         self._entered = self.entry_region is None
         self._rng = np.random.default_rng(self.rollout.seed)
         self.n_queries = 0
@@ -143,18 +170,8 @@ class BCPhase:
 
     def query(self, T_world_ee: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Network prediction at the current pose: chunk (k,4,4) world targets, gripper (k,), terminal (k,)."""
-        cfg = self.model.config
-        past = self._past[-cfg.history:][::-1] or [T_world_ee]  # most recent first
-        past = past + [past[-1]] * (cfg.history - len(past))
-        history = relative_vecs(T_world_ee, np.stack(past)).astype(np.float32)
-        points = resample(self._points_world, cfg.n_points, self._rng)
-        points_ee = se3.apply(se3.inverse(T_world_ee), points)
-        device = next(self.model.parameters()).device
-        rel, grip, term = self.model.predict(torch.as_tensor(points_ee[None], device=device),
-                                             torch.as_tensor(history[None], device=device), self._text.to(device))
         self.n_queries += 1
-        targets = T_world_ee @ vec_to_pose(rel[0].cpu().numpy().astype(np.float64))
-        return targets, grip[0].cpu().numpy(), term[0].cpu().numpy()
+        return predict_chunk(self.model, T_world_ee, self._past, self._points_world, self._text, self._rng)
 
     def _reached(self, T: np.ndarray) -> bool:
         return bool(se3.translation_distance(T, self._target) <= self.rollout.reach_tol_m
@@ -175,13 +192,17 @@ class BCPhase:
             self._settle -= 1
             return Action(T, self._gripper, "servo", observe=self._settle == 0)
         if self._target is None or self._reached(T) or self._steps_on_target >= r.max_steps_per_waypoint:
+            if self._last:
+                self._finished = True
+                return None
             if r.cloud_update == "every_step":   # each decision sees the target as it is now
                 try:
                     self._points_world = self._observe(observation)
                 except (SegmentationFailed, InvalidPointCloud):
                     pass  # hidden this frame (e.g. by the gripper): keep the last cloud
             targets, grip, term = self.query(T)
-            if term[0] >= r.terminal_threshold:
+            ended, self._last = chunk_ends(term, r.terminal_threshold)
+            if ended:
                 self._finished = True
                 return None
             self._past.append(T)
