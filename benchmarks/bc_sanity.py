@@ -102,7 +102,7 @@ def plot(rows: list[dict], methods: list[str], path: Path) -> None:
     fig.savefig(path, dpi=120)
 
 
-def main() -> None:
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--demos", type=int, nargs="+", default=[1, 5, 20, 50])
     parser.add_argument("--methods", nargs="+", default=["mtact", "bc-bc"])
@@ -118,7 +118,11 @@ def main() -> None:
     parser.add_argument("--trajectories", type=int, default=20, help="synthetic alignment trajectories per demo")
     parser.add_argument("--out", type=Path, default=Path("runs/bc_sanity"))
     parser.add_argument("--resume", action="store_true", help="keep finished regimes' runs (same settings)")
-    args = parser.parse_args()
+    return parser.parse_args(argv)
+
+
+def main() -> None:
+    args = parse_args()
     os.environ.setdefault("MUJOCO_GL", "egl")
     from mt3.eval.experiment_report import percent
     from mt3.eval.runner import run_bench
