@@ -14,7 +14,7 @@ from test_bc_policy import TINY, KinematicRobot, _in_task_space  # noqa: E402
 
 from mt3.data.synthetic import synthetic_demo
 from mt3.data.track import ObjectTrack, load_tracks, save_tracks
-from mt3.errors import InvalidPointCloud, StoreError
+from mt3.errors import InvalidPointCloud, SegmentationFailed, StoreError
 from mt3.geometry import se3
 from mt3.policies.base import Plan
 from mt3.policies.bc.config import BCConfig
@@ -226,3 +226,23 @@ def test_a_phase_ends_on_reaching_the_pose_its_chunk_calls_the_last(terminal, en
     reached = se3.translation_distance(robot.capture().T_world_ee, goal)
     assert reached <= phase.rollout.reach_tol_m and len(actions) >= 3   # it went to the last pose
     assert (action is None) == ends and (phase.n_queries == 1) == ends
+
+
+class _HiddenTarget:
+    """A segmenter that finds nothing: the target is hidden (e.g. under the gripper)."""
+
+    def segment(self, observation, object_name):
+        raise SegmentationFailed(f"object {object_name!r} covers 0 pixels")
+
+
+def test_an_interaction_phase_over_a_hidden_target_starts_from_the_episodes_earlier_cloud():
+    demo = _in_task_space(synthetic_demo(0, skill="pick up mug"))
+    obs = KinematicRobot(demo, demo.T_world_ee[0]).capture()
+    phase = BCPhase(_model(), role="interaction", skills={"pick up mug": "mug"}, segmenter=_HiddenTarget(),
+                    embedder=_Embedder())
+    earlier = demo.points_world(0.005)
+    plan = Plan(method="ret-bc", command="pick up the mug", points_live_world=earlier)
+    phase.reset(obs, "pick up the mug", plan)
+    assert phase._points_world is earlier
+    with pytest.raises(SegmentationFailed):   # nothing seen before either: no cloud to act on
+        phase.reset(obs, "pick up the mug", Plan(method="ret-bc", command="pick up the mug"))

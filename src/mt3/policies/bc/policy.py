@@ -161,7 +161,14 @@ class BCPhase:
     def reset(self, observation: Observation, command: str, plan: Plan) -> None:
         self._reset_state()
         self._object_name = self._resolve_object(command, plan)
-        self._points_world = self._observe(observation)
+        try:
+            self._points_world = self._observe(observation)
+        except (SegmentationFailed, InvalidPointCloud):
+            # An interaction phase starts where its alignment left the gripper, over the object, which can
+            # hide it from the camera: it starts from the cloud the episode saw before the arm moved.
+            if plan.points_live_world is None:
+                raise
+            self._points_world = plan.points_live_world
         if plan.points_live_world is None:
             plan.points_live_world = self._points_world
         self._text = torch.as_tensor(np.asarray(self.embedder.embed([command]), dtype=np.float32).reshape(1, -1))
