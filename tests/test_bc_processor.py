@@ -120,7 +120,23 @@ def test_mtact_boundary_joins_alignment_and_interaction():
     assert ds.term[rows[n_align]].tolist() == [0, 0, 0]
     assert ds.term[rows[n_align + 3]].tolist() == [1, 1, 1]
     # the interaction rows (and only they) get the EE perturbation augmentation
-    assert ds.perturb[rows[n_align]] and not ds.perturb[rows[n_align - 1]]
+    assert ds.demonstrated[rows[n_align]] and not ds.demonstrated[rows[n_align - 1]]
+
+
+def test_synthetic_rows_get_their_own_history_noise():
+    """The synthetic alignment rows' history (a straight line, which alone gives the next step) is noised
+    with synthetic_history_noise_*; the demonstrated rows' with history_noise_* (here none)."""
+    T_int = np.stack([se3.make(np.eye(3), [0.0, 0.0, 0.1 - 0.01 * i]) for i in range(4)])
+    ds = _dataset(T_int, np.zeros(4), phase="full", trajectories_per_demo=1, start_lo=(-0.1, -0.1, 0.2),
+                  start_hi=(0.1, 0.1, 0.3), start_yaw_range_deg=0.0, start_tilt_deg=0.0, perturb_trans_m=0.0,
+                  perturb_rot_deg=0.0, history_noise_m=0.0, history_noise_rad=0.0, synthetic_history_noise_m=0.004,
+                  synthetic_history_noise_rad=0.04)
+    synthetic, demonstrated = np.flatnonzero(~ds.demonstrated), np.flatnonzero(ds.demonstrated)
+    for rows, noise in ((synthetic, (0.004, 0.04)), (demonstrated, (0.0, 0.0))):
+        _, raw = ds.raw_labels(rows)
+        diff = ds.batch(rows, np.random.default_rng(0))["history"] - raw
+        assert diff[..., :3].std() == pytest.approx(noise[0], rel=0.2, abs=1e-6)
+        assert diff[..., 3:].std() == pytest.approx(noise[1], rel=0.2, abs=1e-6)
 
 
 def test_perturbation_relabels_consistently():

@@ -72,11 +72,15 @@ class BCConfig:
     n_drop_clusters: int = 4
     drop_prob: float = 0.5  # probability a sample gets the cluster masking
     point_noise_m: float = 0.002
-    # noise on the history labels (paper: Gaussian, size not given). Half a waypoint's spacing: on a straight
-    # synthetic alignment line the history alone gives the next step, and with 1 mm / 0.01 rad the policy
-    # learned to copy its own past and spun about its approach axis closed loop (`alignment_check`)
-    history_noise_m: float = 0.005
-    history_noise_rad: float = 0.05
+    # Gaussian noise on the history labels (paper: size not given), of demonstrated rows ...
+    history_noise_m: float = 0.001
+    history_noise_rad: float = 0.01
+    # ... and of synthetic alignment rows: half a waypoint's spacing. On a straight synthetic line the history
+    # alone gives the next step; with the demos' noise an alignment policy learned to copy its own past and,
+    # closed loop, spun about its approach axis (`alignment_check`). Demonstrated rows need their history to
+    # tell the phases of a demo apart (descending from lifting), which this much noise blurs.
+    synthetic_history_noise_m: float = 0.005
+    synthetic_history_noise_rad: float = 0.05
     perturb_trans_m: float = 0.009  # interaction samples only (paper: 0.9 cm, 5 deg)
     perturb_rot_deg: float = 5.0
     # --- network (ACT-style transformer CVAE, FiLM on PointNet++ features) ---
@@ -146,7 +150,8 @@ class BCConfig:
             if not 0 <= lo <= hi:
                 raise ConfigError(f"BCConfig.{name} must be (lo, hi) with 0 <= lo <= hi")
             setattr(self, name, (lo, hi))
-        for name in ("point_noise_m", "history_noise_m", "history_noise_rad", "perturb_trans_m",
+        for name in ("point_noise_m", "history_noise_m", "history_noise_rad", "synthetic_history_noise_m",
+                     "synthetic_history_noise_rad", "perturb_trans_m",
                      "perturb_rot_deg", "kl_weight", "weight_decay", "start_yaw_range_deg", "start_tilt_deg"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"BCConfig.{name} must be >= 0")

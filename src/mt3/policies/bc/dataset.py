@@ -60,7 +60,7 @@ class _Builder:
     grip: list[np.ndarray] = field(default_factory=list)
     n_poses: int = 0
     rows: dict[str, list] = field(default_factory=lambda: {n: [] for n in
-                                                           ("cur", "fut", "term", "past", "cloud", "text", "perturb")})
+                                                           ("cur", "fut", "term", "past", "cloud", "text", "demonstrated")})
 
     def add_poses(self, T: np.ndarray, g: np.ndarray) -> int:
         offset = self.n_poses
@@ -70,32 +70,31 @@ class _Builder:
         return offset
 
     def add_row(self, cur: int, fut: np.ndarray, term: np.ndarray, past: np.ndarray,
-                cloud: int, text: int, perturb: bool) -> None:
-        for name, value in zip(self.rows, (cur, fut, term, past, cloud, text, perturb)):
+                cloud: int, text: int, demonstrated: bool) -> None:
+        for name, value in zip(self.rows, (cur, fut, term, past, cloud, text, demonstrated)):
             self.rows[name].append(value)
 
     def add_trajectory(self, T: np.ndarray, g: np.ndarray, clouds: np.ndarray, text: int,
-                       perturb_from: int) -> int:
+                       demo_from: int) -> int:
         """Rows for every waypoint of one trajectory (M,4,4), waypoint i seeing cloud clouds[i] (M,);
-        waypoints >= perturb_from get the interaction EE perturbation. Returns the pose-table offset."""
+        waypoints >= demo_from are demonstrated ones (the rest synthetic). Returns the pose-table offset."""
         offset = self.add_poses(T, g)
         M = T.shape[0]
         for i in range(M):
             fut, term = chunk_indices(M, i, self.k)
             self.add_row(offset + i, offset + fut, term, offset + history_indices(i, self.h), int(clouds[i]), text,
-                         i >= perturb_from)
+                         i >= demo_from)
         return offset
 
-    def add_near_target(self, offset: int, goal: int, poses: np.ndarray, M: int, cloud: int, text: int,
-                        perturb: bool) -> None:
-        """Rows at perturbed poses (n,4,4) around waypoint `goal` of the M-waypoint trajectory at
+    def add_near_target(self, offset: int, goal: int, poses: np.ndarray, M: int, cloud: int, text: int) -> None:
+        """Synthetic rows at perturbed poses (n,4,4) around waypoint `goal` of the M-waypoint trajectory at
         pose-table `offset`: labelled as the step just before the goal, history as seen from the goal."""
         g = np.full(poses.shape[0], self.grip[-1][goal], dtype=np.float32)
         base = self.add_poses(poses, g)
         fut, term = chunk_indices(M, goal - 1, self.k)
         past = offset + history_indices(goal, self.h)
         for j in range(poses.shape[0]):
-            self.add_row(base + j, offset + fut, term, past, cloud, text, perturb)
+            self.add_row(base + j, offset + fut, term, past, cloud, text, False)
 
 
 class BCDataset:
@@ -125,7 +124,7 @@ class BCDataset:
         self.past = np.stack(b.rows["past"]).astype(np.int64)
         self.cloud = np.asarray(b.rows["cloud"], dtype=np.int64)
         self.text = np.asarray(b.rows["text"], dtype=np.int64)
-        self.perturb = np.asarray(b.rows["perturb"], dtype=bool)
+        self.demonstrated = np.asarray(b.rows["demonstrated"], dtype=bool)   # else a synthetic alignment row
 
     def _waypoint_clouds(self, src: DemoSource, keep: np.ndarray) -> tuple[int, np.ndarray]:
         """Add the source's clouds; (first-frame cloud index, (M,) cloud index per kept interaction waypoint)."""
@@ -142,7 +141,7 @@ class BCDataset:
         T_int, g_int = np.asarray(src.T_world_ee)[keep], binarize_gripper(src.gripper)[keep]
         d, c_int = self._waypoint_clouds(src, keep)
         if cfg.phase == "interaction":
-            b.add_trajectory(T_int, g_int, c_int, t, perturb_from=0)
+            b.add_trajectory(T_int, g_int, c_int, t, demo_from=0)
             return
         if cfg.start_lo is None:
             raise ConfigError("BCConfig.start_lo/start_hi are unset: train through train_methods (which derives "
@@ -162,9 +161,9 @@ class BCDataset:
                 g = np.concatenate([np.full(n_align - 1, g_int[0], dtype=np.float32), g_int])
                 clouds = np.concatenate([np.full(n_align - 1, d), c_int])
             goal = n_align - 1
-            offset = b.add_trajectory(T, g, clouds, t, perturb_from=goal if cfg.phase == "full" else T.shape[0])
+            offset = b.add_trajectory(T, g, clouds, t, demo_from=goal if cfg.phase == "full" else T.shape[0])
             near = alignment_data.near_target_poses(T[goal], n_align, (tr_lo, tr_hi), rot, rng)
-            b.add_near_target(offset, goal, near, T.shape[0], int(clouds[goal]), t, perturb=False)
+            b.add_near_target(offset, goal, near, T.shape[0], int(clouds[goal]), t)
 
     def __len__(self) -> int:
         return int(self.cur.shape[0])
@@ -184,7 +183,7 @@ class BCDataset:
             T_cur = self.poses[self.cur[s]]
             pts = self.clouds[self.cloud[s]]
             if augment:
-                if self.perturb[s] and (cfg.perturb_trans_m > 0 or max_rot > 0):
+                if self.demonstrated[s] and (cfg.perturb_trans_m > 0 or max_rot > 0):
                     T_cur = perturb_pose(T_cur, (0.0, cfg.perturb_trans_m), (0.0, max_rot), rng)
                 if rng.random() < cfg.drop_prob:
                     pts = drop_clusters(pts, cfg.n_clusters, cfg.n_drop_clusters, rng)
@@ -194,7 +193,9 @@ class BCDataset:
             history, points = lab.history, lab.points_ee
             if augment:
                 points = points + rng.normal(0, cfg.point_noise_m, size=points.shape).astype(np.float32)
-                history = jitter_history(history, cfg.history_noise_m, cfg.history_noise_rad, rng)
+                noise = (cfg.history_noise_m, cfg.history_noise_rad) if self.demonstrated[s] else \
+                    (cfg.synthetic_history_noise_m, cfg.synthetic_history_noise_rad)
+                history = jitter_history(history, *noise, rng)
             for name, value in (("points", points), ("history", history), ("actions", lab.actions),
                                 ("gripper", lab.gripper), ("terminal", lab.terminal),
                                 ("text", self.text_embeddings[self.text[s]])):
