@@ -21,7 +21,7 @@ def _batch(B: int = 8, seed: int = 0) -> dict[str, torch.Tensor]:
     g = torch.Generator().manual_seed(seed)
     return {
         "points": torch.rand(B, 64, 3, generator=g) * 0.2,
-        "history": torch.randn(B, 10, 6, generator=g) * 0.01,
+        "history": torch.randn(B, BCConfig().history, 6, generator=g) * 0.01,
         "text": torch.nn.functional.normalize(torch.randn(B, 384, generator=g), dim=-1),
         "actions": torch.randn(B, 3, 6, generator=g) * 0.01,
         "gripper": (torch.rand(B, 3, generator=g) > 0.5).float(),

@@ -48,11 +48,14 @@ class BCConfig:
     """
 
     phase: str = "interaction"
-    # --- data processing (paper: 1 cm spacing, k=3, history 10) ---
+    # --- data processing (paper: 1 cm spacing, k=3, history 10; here 20, below) ---
     spacing_m: float = 0.01
     rot_spacing_rad: float = 0.1  # also keep a waypoint after this much rotation (rotation-only motions)
     chunk: int = 3
-    history: int = 10
+    # paper: 10, tuned to its demos. The history must reach back past a demo's longest stretch that the
+    # EE-frame cloud cannot tell apart: a scripted pick-up lifts 15 cm (15 waypoints) with the object in
+    # the gripper, so with 10 the end of the lift (the terminal) is unobservable and the policy lifts on
+    history: int = 20
     n_points: int = 256  # points per observation fed to PointNet++
     cloud_voxel_m: float = 0.005
     # interaction and full policies re-segment the target every control step, and train on the cloud seen
