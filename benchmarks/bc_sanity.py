@@ -8,7 +8,8 @@ use), ~`--episodes` per regime. MT3 runs beside them from the same demos, as the
 success curve with Wilson intervals, the gradient steps each policy took and the training time of
 this invocation (a regime resumed from its checkpoints only re-reads them), and the offline closed-loop
 check of each regime's alignment policy (`mt3.policies.bc.alignment_check`: does it reach its own goals
-from its own start distribution, with a perfect controller?); writes `<out>/bc_sanity.json` and `<out>/bc_sanity.png`.
+from its own start distribution, with a perfect controller? does its first step turn towards the goal's
+yaw?); writes `<out>/bc_sanity.json` and `<out>/bc_sanity.png`.
 
     .venv/bin/python benchmarks/bc_sanity.py                            # 1, 5, 20, 50 demos, seed 0
     .venv/bin/python benchmarks/bc_sanity.py --demos 1 5 --episodes 10  # a quicker look
@@ -66,7 +67,7 @@ def alignment_check(run_dir: Path, n: int) -> dict | None:
     """The offline closed-loop check (`mt3.policies.bc.alignment_check`) of the regime's alignment policy
     on its held-out demos (its training demos when none were held out); None without one."""
     from mt3.data.store import DemoStore
-    from mt3.policies.bc.alignment_check import check_alignment, summarise
+    from mt3.policies.bc.alignment_check import check_alignment, summarise, turns_towards_goal
     from mt3.policies.bc.model import BCModel
     from mt3.policies.bc.train import load_sources, split_demos
     from mt3.retrieval.text_embedding import TextEmbedder
@@ -77,8 +78,10 @@ def alignment_check(run_dir: Path, n: int) -> dict | None:
     model = BCModel.from_pretrained(path, device="cpu").eval()
     sources = load_sources(DemoStore(run_dir / "store", create=False), None, model.config.cloud_voxel_m)
     train, val = split_demos(sources, model.config.val_fraction, model.config.seed)
+    embedder = TextEmbedder()
     return {"demos": "held out" if val else "training",
-            **summarise(check_alignment(model, val or train, TextEmbedder(), n=n, seed=model.config.seed))}
+            **summarise(check_alignment(model, val or train, embedder, n=n, seed=model.config.seed)),
+            "turns_towards_goal": turns_towards_goal(model, val or train, embedder, seed=model.config.seed)}
 
 
 def plot(rows: list[dict], methods: list[str], path: Path) -> None:
@@ -154,6 +157,12 @@ def main() -> None:
         checked = "-" if check is None else (f"{check['reached']:.0%} of {check['n']}, "
                                              f"{check['final_mm_median']:.0f} / {check['final_deg_median']:.0f}")
         print(f"| {row['demos']} | " + " | ".join(cells) + f" | {steps} | {row['training_s'] or 0:.0f} | {checked} |")
+    for row in rows:
+        if row["alignment_check"] is not None:
+            turns = row["alignment_check"]["turns_towards_goal"]
+            print(f"{row['demos']} demos: the alignment policy's first step turns towards the goal's yaw in "
+                  + ", ".join(f"{share:.0%} from {100 * h:.0f} cm above it" for h, share in turns.items())
+                  + " (chance: 50%)")
     (args.out / "bc_sanity.json").write_text(json.dumps({"skill": SKILL, "seed": args.seed, "recipe": config.bc,
                                                          "rows": rows}, indent=1))
     plot(rows, methods, args.out / "bc_sanity.png")

@@ -71,3 +71,27 @@ def test_only_alignment_policies_are_checked():
     model.config = model.config.replace(phase="interaction")
     with pytest.raises(ConfigError, match="alignment policy"):
         check_alignment(model, [_source()], _Embedder())
+
+
+class TurnBack(SteerToGoal):
+    """Turns a fixed 2 degrees a step about its EE z, one way or the other (the EE z points down)."""
+
+    def __init__(self, sign: float):
+        super().__init__(GOAL_OFFSET)
+        self.sign = sign
+
+    def predict(self, points_ee, history, text):
+        rel, grip, term = super().predict(points_ee, history, text)
+        rel[0, :, 5] = self.sign * np.deg2rad(2.0)
+        return rel, grip, term
+
+
+def test_the_yaw_probe_tells_a_policy_that_turns_back_from_one_that_does_not():
+    from mt3.policies.bc.alignment_check import turns_towards_goal
+
+    # a goal gripper-down (EE z = -world z): turning about EE +z turns about world -z
+    T = np.stack([se3.make(np.diag([1.0, -1.0, -1.0]), OBJECT + GOAL_OFFSET - [0, 0, 0.01 * i]) for i in range(5)])
+    src = DemoSource(T, np.zeros(5), OBJECT[None].repeat(8, axis=0), "pick up the cube", "pick up cube", "cube")
+    always = turns_towards_goal(TurnBack(1.0), [src], _Embedder(), yaws_deg=(30,))
+    assert always == {0.05: 1.0, 0.2: 1.0}
+    assert turns_towards_goal(TurnBack(1.0), [src], _Embedder(), yaws_deg=(-30, 30)) == {0.05: 0.5, 0.2: 0.5}

@@ -99,3 +99,27 @@ def summarise(rollouts: Sequence[AlignmentRollout]) -> dict[str, float]:
             "final_deg_median": float(np.median([r.final_deg for r in rollouts])),
             "approach_axis_cos_median": float(np.median([r.approach_axis_cos for r in rollouts])),
             "start_mm_median": float(np.median([r.start_m for r in rollouts]) * 1000)}
+
+
+def turns_towards_goal(model: BCModel, sources: Sequence[DemoSource], embedder: Any,
+                       heights_m: Sequence[float] = (0.05, 0.2), yaws_deg: Sequence[float] = (-60, -30, 30, 60),
+                       seed: int = 0) -> dict[float, float]:
+    """Does the policy see which way to turn? From poses straight above each demo's goal (by each of
+    `heights_m`), turned about the world z axis by each of `yaws_deg`, with no history, the share of first
+    steps that turn back towards the goal's yaw, per height (0.5 is chance: the yaw goes unseen)."""
+    rng = np.random.default_rng(seed)
+    texts = sorted({s.description for s in sources})
+    emb = dict(zip(texts, np.asarray(embedder.embed(texts), dtype=np.float32).reshape(len(texts), -1)))
+    out = {}
+    for height in heights_m:
+        right = []
+        for src in sources:
+            goal = np.asarray(src.T_world_ee, dtype=np.float64)[subsample_indices(src.T_world_ee, src.gripper)[0]]
+            for yaw in yaws_deg:
+                T = se3.make(so3.rot_z(np.deg2rad(yaw)) @ goal[:3, :3], goal[:3, 3] + [0.0, 0.0, height])
+                targets, _, _ = predict_chunk(model, T, [], src.points_world, torch.as_tensor(emb[src.description][None]),
+                                              rng)
+                turn_z = so3.log(targets[0][:3, :3] @ T[:3, :3].T)[2]   # world-frame turn of the first step
+                right.append(np.sign(turn_z) == -np.sign(yaw))
+        out[float(height)] = float(np.mean(right))
+    return out
