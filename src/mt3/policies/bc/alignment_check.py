@@ -4,8 +4,8 @@ No simulator and no controller error: each rollout starts where training traject
 (`alignment_data.sample_start_poses` in the policy's start cuboid), the object stays where the demo's
 first frame saw it, and the EE moves exactly to the first pose of every predicted chunk until the
 terminal output ends it (`policy.chunk_ends`, as `BCPhase` ends a phase) or `max_queries` pass.
-Whatever error is left is the policy's own, compounded closed loop. The validation loss cannot show this: it scores one step from a
-ground-truth history, while a rollout feeds the policy its own past.
+Whatever error is left is the policy's own, compounded closed loop. The validation loss cannot show
+this: it scores one step from a ground-truth history, while a rollout feeds the policy its own past.
 """
 from __future__ import annotations
 
@@ -117,8 +117,8 @@ def turns_towards_goal(model: BCModel, sources: Sequence[DemoSource], embedder: 
             goal = np.asarray(src.T_world_ee, dtype=np.float64)[subsample_indices(src.T_world_ee, src.gripper)[0]]
             for yaw in yaws_deg:
                 T = se3.make(so3.rot_z(np.deg2rad(yaw)) @ goal[:3, :3], goal[:3, 3] + [0.0, 0.0, height])
-                targets, _, _ = predict_chunk(model, T, [], src.points_world, torch.as_tensor(emb[src.description][None]),
-                                              rng)
+                text = torch.as_tensor(emb[src.description][None])
+                targets, _, _ = predict_chunk(model, T, [], src.points_world, text, rng)
                 turn_z = so3.log(targets[0][:3, :3] @ T[:3, :3].T)[2]   # world-frame turn of the first step
                 right.append(np.sign(turn_z) == -np.sign(yaw))
         out[float(height)] = float(np.mean(right))

@@ -5,8 +5,9 @@ cloud (world frame) in the current EE frame, adds the task embedding and the his
 waypoints (relative poses), predicts a chunk of k relative poses + gripper + terminal (z = 0), and
 servos towards the first pose of the chunk at a bounded speed; it re-queries once that pose is
 reached. The terminal output ends the phase: once it says the chunk's first pose is the last, that
-pose is reached and the phase ends (`chunk_ends`). Closed loop (interaction and full policies by default) it
-re-segments the target from a fresh image before every query, and asks for no image in between.
+pose is reached and the phase ends (`chunk_ends`). Closed loop (interaction and full policies by
+default) it re-segments the target from a fresh image before every query, and asks for no image in
+between.
 
 Methods (paper, Fig. 2B): BC-BC = PhasedPolicy(BC alignment, BC interaction); BC-Ret = PhasedPolicy(BC
 alignment, ReplayInteraction retrieving its own demo); Ret-BC = PhasedPolicy(RetrievalAlignment, BC
