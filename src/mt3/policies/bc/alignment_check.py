@@ -66,6 +66,18 @@ def rollout(model: BCModel, T_world_start: np.ndarray, T_world_goal: np.ndarray,
                             queries, float(abs(err[2]) / angle) if angle > 1e-9 else 0.0)
 
 
+def _goal(src: DemoSource) -> np.ndarray:
+    """A demo's alignment goal (4,4): its first subsampled EE pose, as the synthetic trajectories end."""
+    return np.asarray(src.T_world_ee, dtype=np.float64)[subsample_indices(src.T_world_ee, src.gripper)[0]]
+
+
+def _embeddings(sources: Sequence[DemoSource], embedder: Any) -> dict[str, torch.Tensor]:
+    """{description: (1, D) task embedding} of the sources' descriptions, each embedded once."""
+    texts = sorted({s.description for s in sources})
+    emb = np.asarray(embedder.embed(texts), dtype=np.float32).reshape(len(texts), -1)
+    return {text: torch.as_tensor(row[None]) for text, row in zip(texts, emb)}
+
+
 def check_alignment(model: BCModel, sources: Sequence[DemoSource], embedder: Any, n: int = 20, seed: int = 0,
                     max_queries: int = 150) -> list[AlignmentRollout]:
     """n rollouts of an alignment policy, cycling over `sources` (each rollout's goal is its demo's first
@@ -76,17 +88,15 @@ def check_alignment(model: BCModel, sources: Sequence[DemoSource], embedder: Any
     if not sources or n < 1:
         raise ConfigError("check_alignment needs at least one demo and n >= 1")
     starts_rng, rng = (np.random.default_rng([seed, stream]) for stream in (0, 1))   # same starts for any model
-    texts = sorted({s.description for s in sources})
-    emb = dict(zip(texts, np.asarray(embedder.embed(texts), dtype=np.float32).reshape(len(texts), -1)))
+    emb = _embeddings(sources, embedder)
     out = []
     for j in range(n):
         src = sources[j % len(sources)]
-        goal = np.asarray(src.T_world_ee, dtype=np.float64)[subsample_indices(src.T_world_ee, src.gripper)[0]]
+        goal = _goal(src)
         start = alignment_data.sample_start_poses(goal, 1, cfg.start_lo, cfg.start_hi,
                                                   np.deg2rad(cfg.start_yaw_range_deg), np.deg2rad(cfg.start_tilt_deg),
                                                   starts_rng)[0]
-        text = torch.as_tensor(emb[src.description][None])
-        out.append(rollout(model, start, goal, src.points_world, text, rng, max_queries))
+        out.append(rollout(model, start, goal, src.points_world, emb[src.description], rng, max_queries))
     return out
 
 
@@ -108,17 +118,15 @@ def turns_towards_goal(model: BCModel, sources: Sequence[DemoSource], embedder: 
     `heights_m`), turned about the world z axis by each of `yaws_deg`, with no history, the share of first
     steps that turn back towards the goal's yaw, per height (0.5 is chance: the yaw goes unseen)."""
     rng = np.random.default_rng(seed)
-    texts = sorted({s.description for s in sources})
-    emb = dict(zip(texts, np.asarray(embedder.embed(texts), dtype=np.float32).reshape(len(texts), -1)))
+    emb = _embeddings(sources, embedder)
     out = {}
     for height in heights_m:
         right = []
         for src in sources:
-            goal = np.asarray(src.T_world_ee, dtype=np.float64)[subsample_indices(src.T_world_ee, src.gripper)[0]]
+            goal = _goal(src)
             for yaw in yaws_deg:
                 T = se3.make(so3.rot_z(np.deg2rad(yaw)) @ goal[:3, :3], goal[:3, 3] + [0.0, 0.0, height])
-                text = torch.as_tensor(emb[src.description][None])
-                targets, _, _ = predict_chunk(model, T, [], src.points_world, text, rng)
+                targets, _, _ = predict_chunk(model, T, [], src.points_world, emb[src.description], rng)
                 turn_z = so3.log(targets[0][:3, :3] @ T[:3, :3].T)[2]   # world-frame turn of the first step
                 right.append(np.sign(turn_z) == -np.sign(yaw))
         out[float(height)] = float(np.mean(right))

@@ -59,8 +59,8 @@ class _Builder:
     poses: list[np.ndarray] = field(default_factory=list)
     grip: list[np.ndarray] = field(default_factory=list)
     n_poses: int = 0
-    rows: dict[str, list] = field(default_factory=lambda: {n: [] for n in
-                                                           ("cur", "fut", "term", "past", "cloud", "text", "demonstrated")})
+    rows: dict[str, list] = field(default_factory=lambda: {
+        n: [] for n in ("cur", "fut", "term", "past", "cloud", "text", "demonstrated")})
 
     def add_poses(self, T: np.ndarray, g: np.ndarray) -> int:
         offset = self.n_poses
@@ -87,8 +87,8 @@ class _Builder:
         return offset
 
     def add_near_target(self, offset: int, goal: int, poses: np.ndarray, M: int, cloud: int, text: int) -> None:
-        """Synthetic rows at perturbed poses (n,4,4) around waypoint `goal` of the M-waypoint trajectory at
-        pose-table `offset`: labelled as the step just before the goal, history as seen from the goal."""
+        """Synthetic rows at perturbed poses (n,4,4) around waypoint `goal` of the M-waypoint trajectory
+        at pose-table `offset`: labelled as the step just before the goal, history as seen from the goal."""
         g = np.full(poses.shape[0], self.grip[-1][goal], dtype=np.float32)
         base = self.add_poses(poses, g)
         fut, term = chunk_indices(M, goal - 1, self.k)
