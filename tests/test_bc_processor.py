@@ -16,7 +16,6 @@ from mt3.policies.bc.processor import (
     perturb_pose,
     pose_to_vec,
     relative_vecs,
-    restart_history,
     subsample_indices,
     vec_to_pose,
 )
@@ -131,42 +130,13 @@ def test_synthetic_rows_get_their_own_history_noise():
     ds = _dataset(T_int, np.zeros(4), phase="full", trajectories_per_demo=1, start_lo=(-0.1, -0.1, 0.2),
                   start_hi=(0.1, 0.1, 0.3), start_yaw_range_deg=0.0, start_tilt_deg=0.0, perturb_trans_m=0.0,
                   perturb_rot_deg=0.0, history_noise_m=0.0, history_noise_rad=0.0, synthetic_history_noise_m=0.004,
-                  synthetic_history_noise_rad=0.04, synthetic_history_restart_prob=0.0)
+                  synthetic_history_noise_rad=0.04)
     synthetic, demonstrated = np.flatnonzero(~ds.demonstrated), np.flatnonzero(ds.demonstrated)
     for rows, noise in ((synthetic, (0.004, 0.04)), (demonstrated, (0.0, 0.0))):
         _, raw = ds.raw_labels(rows)
         diff = ds.batch(rows, np.random.default_rng(0))["history"] - raw
         assert diff[..., :3].std() == pytest.approx(noise[0], rel=0.2, abs=1e-6)
         assert diff[..., 3:].std() == pytest.approx(noise[1], rel=0.2, abs=1e-6)
-
-
-def test_restart_history_clips_as_if_the_line_started_later():
-    past = np.array([9, 8, 7, 6])  # row at index 10, most recent first
-    assert restart_history(past, 10, 4).tolist() == [9, 8, 7, 6]
-    assert restart_history(past, 10, 2).tolist() == [9, 8, 8, 8]
-    assert restart_history(past, 10, 0).tolist() == [10, 10, 10, 10]  # a standing start
-
-
-def test_synthetic_rows_restart_their_history_and_demonstrated_rows_do_not():
-    """With synthetic_history_restart_prob=1 every synthetic row's history is a clipped copy of its own
-    (the line started 0..h waypoints back: a run of identical entries at its end), some of them a standing
-    start (all zero); demonstrated rows keep their history."""
-    T_int = np.stack([se3.make(np.eye(3), [0.0, 0.0, 0.1 - 0.01 * i]) for i in range(4)])
-    ds = _dataset(T_int, np.zeros(4), phase="full", trajectories_per_demo=3, history=4, start_lo=(-0.1, -0.1, 0.2),
-                  start_hi=(0.1, 0.1, 0.3), perturb_trans_m=0.0, perturb_rot_deg=0.0, history_noise_m=0.0,
-                  history_noise_rad=0.0, synthetic_history_noise_m=0.0, synthetic_history_noise_rad=0.0,
-                  synthetic_history_restart_prob=1.0)
-    synthetic, demonstrated = np.flatnonzero(~ds.demonstrated), np.flatnonzero(ds.demonstrated)
-    _, raw = ds.raw_labels(demonstrated)
-    np.testing.assert_allclose(ds.batch(demonstrated, np.random.default_rng(0))["history"], raw, atol=1e-5)
-    far = synthetic[[ds.past[r, -1] != ds.past[r, 0] for r in synthetic]]   # rows with 4 distinct past steps
-    _, raw = ds.raw_labels(far)
-    hist = ds.batch(far, np.random.default_rng(0))["history"]
-    kept = np.array([np.sum(np.all(np.isclose(h, r, atol=1e-5), axis=-1)) for h, r in zip(hist, raw)])
-    assert (kept < 4).mean() > 0.5 and (kept == 4).any()   # r uniform in 0..4: most rows are clipped
-    for h, k in zip(hist, kept):
-        np.testing.assert_allclose(h[k:], h[-1:].repeat(4 - k, 0), atol=1e-5)   # the older entries repeat the start
-    assert any(np.allclose(h, 0.0, atol=1e-5) for h in hist)                  # a standing start
 
 
 def test_perturbation_relabels_consistently():

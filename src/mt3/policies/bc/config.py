@@ -84,10 +84,6 @@ class BCConfig:
     # tell the phases of a demo apart (descending from lifting), which this much noise blurs.
     synthetic_history_noise_m: float = 0.005
     synthetic_history_noise_rad: float = 0.05
-    # ... and this share of them start their line anew, 0 to `history` waypoints back (`restart_history`):
-    # an alignment episode starts standing still, so its first steps (and closed loop, every later one, as
-    # it copies its own past) must read the cloud, not the history, which the long lines teach it to copy.
-    synthetic_history_restart_prob: float = 0.5
     perturb_trans_m: float = 0.009  # interaction samples only (paper: 0.9 cm, 5 deg)
     perturb_rot_deg: float = 5.0
     # --- network (ACT-style transformer CVAE, FiLM on PointNet++ features) ---
@@ -141,8 +137,6 @@ class BCConfig:
             raise ConfigError(f"BCConfig.d_model={self.d_model} must be divisible by n_heads={self.n_heads}")
         if not 0 <= self.n_drop_clusters < self.n_clusters:
             raise ConfigError("BCConfig needs 0 <= n_drop_clusters < n_clusters")
-        if not 0.0 <= self.synthetic_history_restart_prob <= 1.0:
-            raise ConfigError("BCConfig.synthetic_history_restart_prob must be in [0, 1]")
         if not 0.0 <= self.drop_prob <= 1.0 or not 0.0 <= self.dropout < 1.0:
             raise ConfigError("BCConfig.drop_prob must be in [0, 1] and dropout in [0, 1)")
         if (self.start_lo is None) != (self.start_hi is None):

@@ -29,7 +29,6 @@ from mt3.policies.bc.processor import (
     perturb_pose,
     relative_vecs,
     resample,
-    restart_history,
     subsample_indices,
 )
 
@@ -181,18 +180,16 @@ class BCDataset:
         out: dict[str, list] = {n: [] for n in ("points", "history", "text", "actions", "gripper", "terminal")}
         max_rot = np.deg2rad(cfg.perturb_rot_deg)
         for s in np.asarray(idx):
-            T_cur, past = self.poses[self.cur[s]], self.past[s]
+            T_cur = self.poses[self.cur[s]]
             pts = self.clouds[self.cloud[s]]
             if augment:
-                if not self.demonstrated[s] and rng.random() < cfg.synthetic_history_restart_prob:
-                    past = restart_history(past, self.cur[s], int(rng.integers(0, past.shape[0] + 1)))
                 if self.demonstrated[s] and (cfg.perturb_trans_m > 0 or max_rot > 0):
                     T_cur = perturb_pose(T_cur, (0.0, cfg.perturb_trans_m), (0.0, max_rot), rng)
                 if rng.random() < cfg.drop_prob:
                     pts = drop_clusters(pts, cfg.n_clusters, cfg.n_drop_clusters, rng)
             pts = resample(pts, cfg.n_points, rng)
             lab = make_labels(T_cur, self.poses[self.fut[s]], self.gripper[self.fut[s]], self.term[s],
-                              self.poses[past], pts)
+                              self.poses[self.past[s]], pts)
             history, points = lab.history, lab.points_ee
             if augment:
                 points = points + rng.normal(0, cfg.point_noise_m, size=points.shape).astype(np.float32)

@@ -81,14 +81,6 @@ def history_indices(i: int, h: int, start: int = 0) -> np.ndarray:
     return np.maximum(np.arange(i - 1, i - 1 - h, -1), start)
 
 
-def restart_history(past: np.ndarray, cur: int, r: int) -> np.ndarray:
-    """Past indices (h,) (most recent first) of a row at pose index `cur`, as if its trajectory had started
-    r waypoints back: entries older than r repeat the start; r = 0 is a standing start (all `cur`)."""
-    past = np.asarray(past)
-    start = past[r - 1] if r > 0 else cur
-    return np.where(np.arange(past.shape[0]) < r, past, start)
-
-
 @dataclass
 class Labels:
     """Network inputs and targets for one sample (all float32).
