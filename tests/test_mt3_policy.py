@@ -11,7 +11,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from synthetic_rgbd import box_object, components, cylinder_object, make_demo, make_observation  # noqa: E402
 
 from mt3.data.store import DemoStore  # noqa: E402
-from mt3.errors import RegistrationFailed, SegmentationFailed, UnknownSkillError  # noqa: E402
+from mt3.errors import ObjectNotRecognized, RegistrationFailed, SegmentationFailed, UnknownSkillError  # noqa: E402
 from mt3.geometry import se3  # noqa: E402
 from mt3.policies.base import Plan  # noqa: E402
 from mt3.policies.mt3 import make_mt3_policy  # noqa: E402
@@ -114,10 +114,13 @@ def test_failures_raise_before_motion(store: DemoStore) -> None:
     del obs.masks["box"]
     with pytest.raises(SegmentationFailed):
         policy.reset(obs, "pick up the box")
-    # The "box" in this scene is a flat plate: registration must refuse rather than align to it.
+    # The "box" in this scene is a flat plate: the shape recognizer refuses it, and without one
+    # registration must refuse rather than align to it.
     plate = box_object((0.22, 0.16, 0.015), handle=False)
-    with pytest.raises(RegistrationFailed):
+    with pytest.raises(ObjectNotRecognized):
         policy.reset(_live(np.eye(4), parts=plate), "pick up the box")
+    with pytest.raises(RegistrationFailed):
+        make_mt3_policy(store, **components(recognizer="none")).reset(_live(np.eye(4), parts=plate), "pick up the box")
 
 
 def test_replay_retimed_for_robot_rate(store: DemoStore) -> None:

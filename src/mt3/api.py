@@ -24,7 +24,9 @@ ESTIMATOR_CHOICES: dict[str, str] = {"registration": "mt3.perception.pose:Regist
 SEGMENTER_CHOICES: dict[str, str] = {"truth": "mt3.perception.segmentation:GroundTruthSegmenter",
                                      "learned": "mt3.perception.learned_segmentation:LearnedSegmenter",
                                      "grounding-dino-sam": "mt3.perception.open_vocab:GroundingDinoSamSegmenter"}
-DEFAULT_ENCODER, DEFAULT_ESTIMATOR, DEFAULT_SEGMENTER = "voxel", "learned", "truth"
+#: Shape checks of the segmented object before any motion ("none": no check).
+RECOGNIZER_CHOICES: dict[str, str | None] = {"shape": "mt3.perception.recognition:ShapeRecognizer", "none": None}
+DEFAULT_ENCODER, DEFAULT_ESTIMATOR, DEFAULT_SEGMENTER, DEFAULT_RECOGNIZER = "voxel", "learned", "truth", "shape"
 
 
 def _named(kind: str, choices: dict[str, str], value: Any, **kwargs: Any) -> Any:
@@ -37,6 +39,8 @@ def _named(kind: str, choices: dict[str, str], value: Any, **kwargs: Any) -> Any
         raise ConfigError(f"unknown {kind} {value!r}; choose one of {', '.join(choices)}")
     import importlib
 
+    if choices[value] is None:
+        return None
     module, cls = choices[value].split(":")
     return getattr(importlib.import_module(module), cls)(**kwargs)
 
@@ -46,10 +50,11 @@ NEEDS_WORKSPACE = {"voxel"}
 
 
 def default_components(encoder: Any = None, estimator: Any = None, segmenter: Any = None,
-                       workspace: Workspace | None = None) -> dict[str, Any]:
-    """The geometry encoder, pose estimator and segmenter: each given object is kept, a name from
-    ENCODER_CHOICES / ESTIMATOR_CHOICES / SEGMENTER_CHOICES is built, None gets the default. An encoder that needs a
-    workspace ("voxel") is None until one is given.
+                       workspace: Workspace | None = None, recognizer: Any = None) -> dict[str, Any]:
+    """The geometry encoder, pose estimator, segmenter and recognizer: each given object is kept, a name
+    from ENCODER_CHOICES / ESTIMATOR_CHOICES / SEGMENTER_CHOICES / RECOGNIZER_CHOICES is built, None gets
+    the default. An encoder that needs a workspace ("voxel") is None until one is given; the recognizer
+    "none" is None (no shape check).
 
     This is the single place the defaults are chosen.
     """
@@ -60,7 +65,8 @@ def default_components(encoder: Any = None, estimator: Any = None, segmenter: An
         encoder = _named("encoder", ENCODER_CHOICES, name)
     estimator = _named("pose estimator", ESTIMATOR_CHOICES, DEFAULT_ESTIMATOR if estimator is None else estimator)
     segmenter = _named("segmenter", SEGMENTER_CHOICES, DEFAULT_SEGMENTER if segmenter is None else segmenter)
-    return {"encoder": encoder, "estimator": estimator, "segmenter": segmenter}
+    recognizer = _named("recognizer", RECOGNIZER_CHOICES, DEFAULT_RECOGNIZER if recognizer is None else recognizer)
+    return {"encoder": encoder, "estimator": estimator, "segmenter": segmenter, "recognizer": recognizer}
 
 
 def derived_workspace(store: Any) -> Workspace | None:
@@ -82,11 +88,12 @@ class MT3:
 
     workspace: the task-space box (world frame) the encoder's pose grid spans. Without one it is
     derived from the demos (their clouds' bounding box plus a margin) and grows, re-embedding the
-    store, when a demo lies outside it.
+    store, when a demo lies outside it. recognizer: the shape check of the segmented object before
+    any motion (default "shape", `mt3.perception.recognition.ShapeRecognizer`; "none": no check).
     """
 
     def __init__(self, store: Any, encoder: Any = None, estimator: Any = None, segmenter: Any = None,
-                 workspace: Workspace | None = None, **options: Any):
+                 workspace: Workspace | None = None, recognizer: Any = None, **options: Any):
         if isinstance(store, (str, os.PathLike)):
             from mt3.data.store import DemoStore
 
@@ -94,8 +101,9 @@ class MT3:
         self.store = store
         self._encoder_choice, self._fixed_workspace = encoder, workspace is not None
         self.workspace = workspace if workspace is not None else derived_workspace(store)
-        parts = default_components(encoder, estimator, segmenter, self.workspace)
+        parts = default_components(encoder, estimator, segmenter, self.workspace, recognizer)
         self.encoder, self.estimator, self.segmenter = parts["encoder"], parts["estimator"], parts["segmenter"]
+        self.recognizer = parts["recognizer"]
         embed_store(store, self.encoder)
         self.options = options  # k and SkillMatcher options (threshold, margin, embedder, llm)
         self._policy: PhasedPolicy | None = None
@@ -126,7 +134,8 @@ class MT3:
         return self.store.add_many(demos, encoder=self.encoder)
 
     def _encoder_over(self, workspace: Workspace) -> Any:
-        return default_components(self._encoder_choice, self.estimator, self.segmenter, workspace)["encoder"]
+        return default_components(self._encoder_choice, self.estimator, self.segmenter, workspace,
+                                  self.recognizer or "none")["encoder"]
 
     def _set_workspace(self, workspace: Workspace, encoder: Any = None) -> None:
         self.workspace = workspace
@@ -142,7 +151,7 @@ class MT3:
         if self.encoder is None:
             raise RetrievalFailed("the demo store is empty; add demonstrations with MT3.add_demo(demo) first")
         return make_mt3_policy(self.store, encoder=self.encoder, estimator=self.estimator,
-                               segmenter=self.segmenter, **self.options)
+                               segmenter=self.segmenter, recognizer=self.recognizer, **self.options)
 
     def plan(self, observation: Observation, command: str) -> Plan:
         """The decision for `command` in this observation (retrieved demo, T_delta, alignment pose); nothing moves.

@@ -110,6 +110,7 @@ def bench(
     estimator: Optional[str] = typer.Option(None, help="Pose estimator of mt3 and ret-bc: registration or learned (default: mt3.api's)."),
     world_shift: Optional[str] = typer.Option(None, help="X,Y,Z,YAW_DEG: the methods see the robot, camera and demos in a world frame moved by this."),
     segmenter: Optional[str] = typer.Option(None, help="Target segmentation of every method, demos included: truth (simulator masks) or learned (default: mt3.api's)."),
+    recognizer: Optional[str] = typer.Option(None, help="Shape check of the segmented object before any motion (mt3 and the retrieving BC hybrids): shape (the shipped classifier; default) or none."),
     planning_scene: Optional[str] = typer.Option(None, help="What rollouts plan around: observed (head-camera depth cloud + the known table; default) or truth (the simulator's geometry)."),
     workers: Optional[int] = typer.Option(None, help="Parallel demo and episode jobs. 1 runs in this process; more run as Ray tasks on a local Ray instance (about 10 s to start and warm up). Default: the machine's cores, at most one per 2 GiB of memory and per 12 demos + episodes (a small run stays in process). Results do not depend on it."),
     ray_address: Optional[str] = typer.Option(None, help="Join this Ray cluster (auto or HOST:PORT) instead of starting one; its CPUs set the parallelism. Needs mt3 on every node and --out on a shared file system."),
@@ -129,7 +130,7 @@ def bench(
                         perturb_grasp=perturb_grasp,
                         checkpoints=_checkpoints(checkpoint), encoder=encoder,
                         estimator=estimator, world_shift=_floats(world_shift, 4, "--world-shift"),
-                        segmenter=segmenter, planning_scene=planning_scene, workers=workers,
+                        segmenter=segmenter, recognizer=recognizer, planning_scene=planning_scene, workers=workers,
                         ray_address=ray_address, resume=resume, faults=_csv(faults), safety=safety,
                         record_rerun=record_rerun)
         if workers is None:
@@ -446,30 +447,28 @@ def _train_perception(which: str, out: Path, cache: Path, steps: int | None, min
                       resume: bool, views: int) -> None:
     from dataclasses import replace
 
-    from mt3.perception.training import EncoderTrainConfig, PoseTrainConfig, train_encoder, train_pose
+    from mt3.perception.training import (EncoderTrainConfig, PoseTrainConfig, RecognizerTrainConfig, train_encoder,
+                                         train_pose, train_recognizer)
     from mt3.sim.objects.base import TRAINING_SEED
-    from mt3.sim.perception_data import PerceptionDataConfig, load_or_generate, training_splits
+    from mt3.sim.perception_data import PerceptionDataConfig, load_or_generate, recognizer_splits, training_splits
 
     try:  # the clean stream's objects, every library category, domain-randomised views
         data = load_or_generate(PerceptionDataConfig(views_per_object=views, seed=TRAINING_SEED + seed), cache,
                                 progress=lambda i, n: console.print(f"rendered {i}/{n} objects") if i % 50 == 0 else None)
-        train_views, val_views = training_splits(data)
+        train_views, val_views = (recognizer_splits if which == "recognizer" else training_splits)(data)
         budget = {"seed": seed, "max_time_s": minutes * 60, **({"steps": steps} if steps is not None else {})}
-        if which == "encoder":
-            cfg = EncoderTrainConfig()
-            cfg.train = replace(cfg.train, **budget)
-            result = train_encoder(cfg, out, train_views, val_views, resume=resume)
-        else:
-            cfg = PoseTrainConfig()
-            cfg.train = replace(cfg.train, **budget)
-            result = train_pose(cfg, out, train_views, val_views, resume=resume)
+        cfg, train = {"encoder": (EncoderTrainConfig, train_encoder), "pose": (PoseTrainConfig, train_pose),
+                      "recognizer": (RecognizerTrainConfig, train_recognizer)}[which]
+        cfg = cfg()
+        cfg.train = replace(cfg.train, **budget)
+        result = train(cfg, out, train_views, val_views, resume=resume)
     except MT3Error as exc:
         _fail(exc)
     console.print(f"[green]trained[/green] {which}: {result}")
 
 
 def _perception_command(which: str, doc: str):
-    """A `mt3 train <which>` command (encoder and pose share their options)."""
+    """A `mt3 train <which>` command (encoder, pose and recognizer share their options)."""
 
     def command(
         out: Path = typer.Option(Path(f"runs/train/{which}"), help="Output directory (model.pt, log.csv, checkpoint.pt)."),
@@ -490,6 +489,9 @@ train_app.command("encoder")(_perception_command(
     "encoder", "Train the PointNet++ occupancy geometry encoder on domain-randomised views of the object library."))
 train_app.command("pose")(_perception_command(
     "pose", "Train the 4-DoF pose regressor (yaw bins + residual + translation) on pairs of domain-randomised views."))
+train_app.command("recognizer")(_perception_command(
+    "recognizer", "Train the shape recognizer (PointNet++ classifier over the library's nouns) that checks a "
+                  "segmented object has the shape of its noun."))
 
 
 @train_app.command("segmenter")

@@ -57,6 +57,10 @@ class SegmentationFailed(MT3Error):
     """The target object could not be segmented in the observation."""
 
 
+class ObjectNotRecognized(SegmentationFailed):
+    """The segmented object does not have the shape of the noun it was segmented as (a wrong object)."""
+
+
 class RegistrationFailed(MT3Error):
     """Pose estimation is not confident enough to move the robot on it."""
 

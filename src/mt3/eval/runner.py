@@ -29,8 +29,9 @@ from typing import Any, Callable
 
 import numpy as np
 
-from mt3.api import (DEFAULT_ENCODER, DEFAULT_ESTIMATOR, DEFAULT_SEGMENTER, ENCODER_CHOICES, ESTIMATOR_CHOICES,
-                     SEGMENTER_CHOICES, default_components, derived_workspace, embed_store)
+from mt3.api import (DEFAULT_ENCODER, DEFAULT_ESTIMATOR, DEFAULT_RECOGNIZER, DEFAULT_SEGMENTER, ENCODER_CHOICES,
+                     ESTIMATOR_CHOICES, RECOGNIZER_CHOICES, SEGMENTER_CHOICES, default_components, derived_workspace,
+                     embed_store)
 from mt3.config import plain_fields
 from mt3.data.track import load_tracks
 from mt3.errors import ConfigError, JournalError, SegmentationFailed, SimError
@@ -73,6 +74,7 @@ class BenchConfig:
     encoder: str = DEFAULT_ENCODER  # geometry encoder of every retrieving method (mt3.api.ENCODER_CHOICES)
     estimator: str = DEFAULT_ESTIMATOR  # pose estimator of MT3 and Ret-BC (mt3.api.ESTIMATOR_CHOICES)
     segmenter: str = DEFAULT_SEGMENTER  # of every method, demos included (mt3.api.SEGMENTER_CHOICES)
+    recognizer: str = DEFAULT_RECOGNIZER  # shape check of every retrieving method (mt3.api.RECOGNIZER_CHOICES)
     planning_scene: str = "observed"  # what rollouts plan around (mt3.sim.observed_scene.PLANNING_SCENES)
     world_shift: tuple[float, float, float, float] | None = None  # (x, y, z m, yaw deg): see mt3.eval.frames
     workers: int = 1  # parallel jobs: 1 runs in process, more on a local Ray instance (mt3.eval.parallel)
@@ -109,7 +111,8 @@ class BenchConfig:
         from mt3.sim.observed_scene import PLANNING_SCENES
 
         for key, choices in (("encoder", ENCODER_CHOICES), ("estimator", ESTIMATOR_CHOICES),
-                             ("segmenter", SEGMENTER_CHOICES), ("planning_scene", PLANNING_SCENES)):
+                             ("segmenter", SEGMENTER_CHOICES), ("recognizer", RECOGNIZER_CHOICES),
+                             ("planning_scene", PLANNING_SCENES)):
             if getattr(self, key) not in choices:
                 raise ConfigError(f"BenchConfig.{key}={getattr(self, key)!r}; choose one of {', '.join(choices)}")
 
@@ -510,11 +513,12 @@ class _Evaluator:
         from mt3.policies.registry import make_policy
 
         self.store = DemoStore(store_dir, create=False)
-        parts = default_components(config.encoder, config.estimator, config.segmenter)
+        parts = default_components(config.encoder, config.estimator, config.segmenter, recognizer=config.recognizer)
         self.faulty = FaultySegmenter(parts["segmenter"])
         self.audit = SegmentationAudit(self.faulty)
         self.workspace = derived_workspace(self.store)
-        perception = default_components(config.encoder, parts["estimator"], self.audit, workspace=self.workspace)
+        perception = default_components(config.encoder, parts["estimator"], self.audit, self.workspace,
+                                        parts["recognizer"] or "none")
         self.policy = make_policy(method, self.store, checkpoint=checkpoint, **perception)
 
     def setup(self, config: BenchConfig, fault: str | None, rerun_path: str | None = None) -> EpisodeSetup:

@@ -1,4 +1,4 @@
-"""Training loops for the occupancy encoder and the pose regressor (CPU; CUDA when available).
+"""Training loops for the occupancy encoder, the pose regressor and the shape recognizer (CPU; CUDA when available).
 
 Both write into ``out/``: ``model.pt`` (final weights + metadata: config, metrics, time),
 ``checkpoint.pt`` (weights + optimiser + step, for resume) and ``log.csv`` (step, split, losses).
@@ -25,6 +25,7 @@ from mt3.perception.models.checkpoint import SavableModel, to_jsonable
 from mt3.perception.models.occupancy import OccupancyConfig, OccupancyEncoder, occupancy_loss
 from mt3.perception.models.pose_regressor import (PoseRegressor, PoseRegressorConfig, PoseTargets, pose_loss,
                                                   symmetric_targets)
+from mt3.perception.models.shape_classifier import ShapeClassifier, ShapeClassifierConfig
 
 
 class Views(Protocol):
@@ -238,6 +239,83 @@ def train_pose(config: PoseTrainConfig, out: str | Path, train_data: Views,
 
 
 # ---------------------------------------------------------------- shared loop
+# ---------------------------------------------------------------- recognizer
+@dataclass
+class RecognizerTrainConfig:
+    """``model``: None builds a ShapeClassifierConfig over the categories of the training views.
+    ``scale_jitter``: clouds are scaled by 1 +- this (and turned about z at random) in training."""
+
+    model: ShapeClassifierConfig | None = None
+    train: TrainConfig = field(default_factory=lambda: TrainConfig(steps=4000, lr=1e-3, batch_size=32))
+    scale_jitter: float = 0.05
+
+
+def view_labels(data: Any, classes: tuple[str, ...]) -> np.ndarray:
+    """The class index (V,) of each view's object category (``data``: a PerceptionDataset)."""
+    index = {c: i for i, c in enumerate(classes)}
+    missing = sorted({data.categories[o] for o in np.unique(data.object_index)} - set(index))
+    if missing:
+        raise ConfigError(f"views of categories outside the classifier's classes: {missing[:5]}")
+    return np.array([index[data.categories[o]] for o in data.object_index], dtype=np.int64)
+
+
+def turned(points: np.ndarray, rng: np.random.Generator, scale_jitter: float = 0.0) -> np.ndarray:
+    """Clouds (B, n, 3) each turned about z through its centroid by a random yaw and scaled by
+    1 + U(-scale_jitter, scale_jitter) about that centroid."""
+    yaw = rng.uniform(-np.pi, np.pi, len(points))
+    c, s = np.cos(yaw), np.sin(yaw)
+    R = np.zeros((len(points), 3, 3))
+    R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, -s, s, c, 1.0
+    scale = 1.0 + rng.uniform(-scale_jitter, scale_jitter, (len(points), 1, 1))
+    centre = points.mean(1, keepdims=True)
+    return (np.einsum("bij,bnj->bni", R, points - centre) * scale + centre).astype(np.float32)
+
+
+@torch.no_grad()
+def evaluate_recognizer(model: ShapeClassifier, data: Any, max_views: int = 1024, seed: int = 1) -> dict[str, float]:
+    """Top-1 and top-5 accuracy and mean NLL of the views' categories (up to ``max_views``, each turned at random)."""
+    model.eval()
+    device = next(model.parameters()).device
+    rng = np.random.default_rng(seed)
+    labels = view_labels(data, model.config.classes)
+    views = rng.permutation(len(labels))[:max_views]
+    top1 = top5 = nll = 0.0
+    for chunk in np.array_split(views, max(1, math.ceil(len(views) / 64))):
+        pts = turned(sample_points(data.points_world[chunk], model.config.backbone.n_points, rng), rng)
+        logits = model(torch.as_tensor(pts, device=device))
+        y = torch.as_tensor(labels[chunk], device=device)
+        top1 += (logits.argmax(-1) == y).sum().item()
+        top5 += (logits.topk(min(5, logits.shape[1]), -1).indices == y[:, None]).any(-1).sum().item()
+        nll += torch.nn.functional.cross_entropy(logits, y, reduction="sum").item()
+    n = max(len(views), 1)
+    return {"top1": top1 / n, "top5": top5 / n, "nll": nll / n}
+
+
+def train_recognizer(config: RecognizerTrainConfig, out: str | Path, train_data: Any,
+                     val_data: dict[str, Any] | None = None, resume: bool = True, progress: bool = True,
+                     metadata: dict[str, Any] | None = None) -> TrainResult:
+    """Train a ShapeClassifier on the categories of ``train_data`` (a PerceptionDataset); validate on each
+    of ``val_data`` (name -> views of objects it was not trained on)."""
+    tc = config.train
+    if config.model is None:
+        config.model = ShapeClassifierConfig(classes=tuple(sorted(set(train_data.categories))))
+    device = pick_device(tc.device)
+    model = seeded_model(ShapeClassifier, config.model, tc, device)
+    labels = view_labels(train_data, config.model.classes)
+
+    def step(rng: np.random.Generator) -> dict[str, torch.Tensor]:
+        v = rng.integers(0, len(labels), tc.batch_size)
+        pts = turned(sample_points(train_data.points_world[v], config.model.backbone.n_points, rng), rng,
+                     config.scale_jitter)
+        logits = model(torch.as_tensor(pts, device=device))
+        return {"loss": torch.nn.functional.cross_entropy(logits, torch.as_tensor(labels[v], device=device))}
+
+    def evaluate() -> dict[str, float]:
+        return {f"{name}/{k}": v for name, d in (val_data or {}).items() for k, v in evaluate_recognizer(model, d).items()}
+
+    return fit(model, config, step, evaluate, Path(out), resume, progress, metadata)
+
+
 def lr_factor(step: int, tc: TrainConfig, elapsed_s: float) -> float:
     """Linear warm-up over 5 % of the steps, then cosine decay to 5 % of ``lr``; progress is the larger
     of step / steps and elapsed / max_time_s, so a time-limited run still ends at a low rate."""

@@ -114,6 +114,7 @@ class PhasedPolicy:
         self._plan: Plan | None = None
         self._command = ""
         self._in_interaction = False
+        self._refusal: Exception | None = None  # what the last reset raised: act raises it again, never moves
 
     @property
     def current_plan(self) -> Plan | None:
@@ -124,7 +125,12 @@ class PhasedPolicy:
         self._plan = Plan(method=self.name, command=command)
         self._command = command
         self._in_interaction = False
-        self.alignment.reset(observation, command, self._plan)
+        self._refusal = None
+        try:
+            self.alignment.reset(observation, command, self._plan)
+        except Exception as exc:
+            self._refusal = exc
+            raise
         planned = getattr(self.interaction, "planned_motion", None)   # an open-loop interaction's commitment
         if planned is not None:
             self._plan.motion = planned(self._plan)
@@ -133,6 +139,8 @@ class PhasedPolicy:
     def act(self, observation: Observation) -> Action:
         if self._plan is None:
             raise RuntimeError(f"{self.name}: call reset(observation, command) before act()")
+        if self._refusal is not None:  # the plan is partly filled (a demo id, say): never act on it
+            raise self._refusal
         if not self._in_interaction:
             action = self.alignment.act(observation)
             if action is not None:

@@ -1,7 +1,8 @@
 """The retrieval-based phases (paper, Methods "Retrieval-based alignment and interaction").
 
 `RetrievalStep` runs once per episode: language -> micro skill -> target noun -> segmentation ->
-live object cloud (world frame) -> geometry embedding -> best demo of that skill.
+live object cloud (world frame) -> geometry embedding -> best demo of that skill -> shape check of the
+live object against that demo's (when a recognizer is given).
 `RetrievalAlignment` then estimates `T_delta` (demo object -> live object) and moves the demo's first
 EE pose with it; the robot reaches that pose by motion planning (`Action(mode="plan")`).
 `ReplayInteraction` replays the demo's EE-frame motion open loop from the pose actually reached,
@@ -42,21 +43,26 @@ class RetrievalStep:
     """Hierarchical retrieval from one observation; fills `plan` (skill, object, demo, top-k, timings).
 
     segmenter: `segment(observation, object_name) -> (H, W) bool`. encoder: a GeometryEncoder.
+    recognizer: `check(points_live, points_demo, noun, demo_key) -> Recognition` that raises
+    ObjectNotRecognized for a live object unlike the retrieved demo's (`mt3.perception.recognition
+    .ShapeRecognizer`; None: no check).
     voxel_size: metres, the live cloud's downsampling (match the store's). k: top-k kept for diagnostics.
     """
 
     def __init__(self, store: Any, *, segmenter: Any, encoder: Any, retriever: HierarchicalRetriever | None = None,
-                 k: int = 5, voxel_size: float | None = None, demos: DemoCache | None = None):
+                 k: int = 5, voxel_size: float | None = None, demos: DemoCache | None = None, recognizer: Any = None):
         self.store = store
         self.segmenter = segmenter
         self.encoder = encoder
+        self.recognizer = recognizer
         self.retriever = retriever or HierarchicalRetriever(store, encoder)
         self.k = int(k)
         self.voxel_size = float(voxel_size if voxel_size is not None else getattr(store, "voxel_size", 0.005))
         self.demos = demos or DemoCache(store)
 
     def run(self, observation: Observation, command: str, plan: Plan) -> Demo:
-        """Retrieve the demo for `command` in this scene; raises UnknownSkillError, SegmentationFailed, RetrievalFailed."""
+        """Retrieve the demo for `command` in this scene; raises UnknownSkillError, SegmentationFailed (or
+        ObjectNotRecognized), RetrievalFailed."""
         from mt3.perception.rgbd import object_points_world
 
         timings = plan.timings
@@ -82,6 +88,13 @@ class RetrievalStep:
         plan.demo_id, plan.score = plan.topk[0]
         demo = self.demos.get(plan.demo_id)
         timings["retrieve"] = time.perf_counter() - t
+
+        if self.recognizer is not None:
+            t = time.perf_counter()
+            recognition = self.recognizer.check(points_live, self.store.points(plan.demo_id), plan.object_name,
+                                                demo_key=plan.demo_id)
+            plan.extras["recognition"] = recognition.to_json()
+            timings["recognize"] = time.perf_counter() - t
         plan.extras.update(demo_description=demo.description, demo_object_name=demo.object_name,
                            n_live_points=int(points_live.shape[0]))
         return demo
@@ -94,16 +107,16 @@ class RetrievalAlignment:
     position (the gripper tip). verify_top: when the estimator refuses the best-ranked demo
     (RegistrationFailed), the next ones of the top-k are tried, up to `verify_top` in all; the
     paper's MT3 uses only the best (verify_top=1). If every candidate is refused, the best-ranked
-    refusal propagates from `reset`, before any motion.
+    refusal propagates from `reset`, before any motion. recognizer: see `RetrievalStep`.
     """
 
     def __init__(self, store: Any, *, segmenter: Any, encoder: Any, estimator: Any,
                  retriever: HierarchicalRetriever | None = None, k: int = 5, voxel_size: float | None = None,
-                 demos: DemoCache | None = None, verify_top: int = 3):
+                 demos: DemoCache | None = None, verify_top: int = 3, recognizer: Any = None):
         if verify_top < 1:
             raise ConfigError(f"verify_top must be >= 1, got {verify_top}")
         self.retrieval = RetrievalStep(store, segmenter=segmenter, encoder=encoder, retriever=retriever,
-                                       k=max(k, verify_top), voxel_size=voxel_size, demos=demos)
+                                       k=max(k, verify_top), voxel_size=voxel_size, demos=demos, recognizer=recognizer)
         self.estimator = estimator
         self.verify_top = int(verify_top)
         self._target: Action | None = None

@@ -169,7 +169,10 @@ class PerceptionDataset:
         """Views of objects in ``split`` (object tables are kept, indices unchanged)."""
         if split not in SPLITS:
             raise ConfigError(f"unknown split {split!r}; use one of {SPLITS}")
-        keep = np.array([self.splits[i] == split for i in self.object_index], dtype=bool)
+        return self.subset(np.array([self.splits[i] == split for i in self.object_index], dtype=bool))
+
+    def subset(self, keep: np.ndarray) -> "PerceptionDataset":
+        """The views where ``keep`` (V,) bool is True (object tables are kept, indices unchanged)."""
         return PerceptionDataset(self.points_world[keep], self.queries_world[keep], self.occupancy[keep],
                                  self.T_world_obj[keep], self.object_index[keep], self.object_ids,
                                  self.categories, self.splits, self.symmetry_orders)
@@ -255,6 +258,13 @@ def training_splits(data: PerceptionDataset) -> tuple[PerceptionDataset, dict[st
     empty validation splits are left out."""
     val = {s: data.select(s) for s in SPLITS[1:]}
     return data.select("train"), {k: v for k, v in val.items() if len(v)}
+
+
+def recognizer_splits(data: PerceptionDataset) -> tuple[PerceptionDataset, dict[str, PerceptionDataset]]:
+    """(train views, {"val_instance": ...}) for the shape recognizer: it must know every category, so the
+    held-out categories train it too; the unseen instances validate it."""
+    unseen = np.array([data.splits[i] == "val_instance" for i in data.object_index], dtype=bool)
+    return data.subset(~unseen), {"val_instance": data.subset(unseen)}
 
 
 def load_or_generate(config: PerceptionDataConfig, cache_dir: str | Path,

@@ -1,0 +1,139 @@
+"""Shape recognition: is the segmented object the kind of object the demo was recorded with?
+
+A segmenter asked for "the mug" returns the best mask it has, even when the thing under it is a
+candle. `ShapeRecognizer` checks the answer before anything moves. A PointNet++ classifier over the
+object library's nouns (`mt3.perception.models.shape_classifier`, weights shipped in
+`mt3/assets/shape_recognizer.pt`) gives each cloud a posterior over nouns, averaged over `turns`
+yaw turns. Two things are compared:
+- the live object's posterior with the retrieved demo's object's (their Bhattacharyya coefficient,
+  `similarity`): a check against what the user demonstrated, so it also works for objects and nouns
+  the classifier was never trained on, where it reads the posterior as a shape descriptor;
+- the live posterior of the noun relative to the demo object's (`ratio`), when the classifier knows
+  the noun: the live object must not be much less of a "mug" than the demo's mug was.
+Either below its threshold raises `ObjectNotRecognized` (a `SegmentationFailed`). The defaults
+(0.4 and 0.05) were chosen on development seeds 5 and 6 of the quick suite (the README's
+"Recognition" paragraph).
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from mt3.errors import ConfigError, InvalidPointCloud, ObjectNotRecognized
+from mt3.geometry import pointcloud
+from mt3.perception.learned import ASSETS, resample
+from mt3.perception.models.shape_classifier import ShapeClassifier
+from mt3.perception.segmentation import normalise_label
+
+DEFAULT_RECOGNIZER_PATH = ASSETS / "shape_recognizer.pt"
+
+
+def noun_key(name: str) -> str:
+    """A noun as the classifier's classes are matched: normalised, "_" read as a space ("Salt_Shaker" -> "salt shaker")."""
+    return normalise_label(str(name).replace("_", " "))
+
+
+@dataclass
+class Recognition:
+    """One check: the noun asked for; the Bhattacharyya coefficient in [0, 1] of the live and demo
+    posteriors; the live and the demo posterior of the noun and their ratio (nan when the classifier
+    does not know the noun); the most probable noun of the live and of the demo object."""
+
+    noun: str
+    similarity: float
+    probability: float
+    demo_probability: float
+    ratio: float
+    live_best: str
+    demo_best: str
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+class ShapeRecognizer:
+    """`check(points_live, points_demo, noun)` (clouds (N, 3) world frame) -> Recognition, or
+    ObjectNotRecognized before any motion.
+
+    model: a ShapeClassifier or a weights path (None: the shipped weights, loaded on first use).
+    min_similarity, min_ratio: the refusal thresholds (see the module docstring).
+    turns: yaw turns averaged (>= 1). Demo posteriors are cached by `demo_key` (a demo id).
+    """
+
+    name = "shape"
+
+    def __init__(self, model: ShapeClassifier | str | Path | None = None, min_similarity: float = 0.4,
+                 min_ratio: float = 0.05, turns: int = 4, seed: int = 0, device: str = "cpu"):
+        if not (0 <= min_similarity < 1 and 0 <= min_ratio < 1) or turns < 1:
+            raise ConfigError(f"ShapeRecognizer needs thresholds in [0, 1) and turns >= 1, got min_similarity="
+                              f"{min_similarity}, min_ratio={min_ratio}, turns={turns}")
+        self._model = model
+        self.min_similarity, self.min_ratio = float(min_similarity), float(min_ratio)
+        self.turns, self.seed = int(turns), int(seed)
+        self.device = torch.device(device)
+        self._demo_posteriors: dict[str, np.ndarray] = {}
+
+    @property
+    def model(self) -> ShapeClassifier:
+        if not isinstance(self._model, ShapeClassifier):
+            self._model = ShapeClassifier.from_pretrained(self._model or DEFAULT_RECOGNIZER_PATH, device=self.device)
+        return self._model
+
+    @property
+    def classes(self) -> list[str]:
+        """The nouns the classifier knows, as `noun_key` spells them."""
+        return [noun_key(c) for c in self.model.config.classes]
+
+    @torch.no_grad()
+    def probabilities(self, points_world: np.ndarray) -> np.ndarray:
+        """(C,) float posterior over the classes of a world-frame cloud (N, 3), mean over the yaw turns."""
+        model = self.model
+        points = pointcloud.validate_points(points_world, "points_world")
+        pts = resample(points, model.config.backbone.n_points, self.seed).astype(np.float64)
+        centre = pts.mean(0)
+        clouds = []
+        for yaw in np.arange(self.turns) * (2 * np.pi / self.turns):
+            c, s = np.cos(yaw), np.sin(yaw)
+            clouds.append((pts - centre) @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) + centre)
+        logits = model(torch.as_tensor(np.stack(clouds), dtype=torch.float32, device=self.device))
+        p = torch.softmax(logits, -1).mean(0).cpu().numpy().astype(np.float64)
+        if not np.all(np.isfinite(p)):
+            raise InvalidPointCloud(f"a cloud (max |coordinate| {float(np.abs(pts).max()):.3g} m) overflows the "
+                                    "recognizer's float32 arithmetic; world coordinates must be metres near the robot")
+        return p
+
+    def recognise(self, points_live: np.ndarray, points_demo: np.ndarray, noun: str,
+                  demo_key: str | None = None) -> Recognition:
+        """The Recognition of the live cloud against the demo's object cloud and `noun`; refuses nothing."""
+        p_live = self.probabilities(points_live)
+        p_demo = self._demo_posteriors.get(demo_key) if demo_key is not None else None
+        if p_demo is None:
+            p_demo = self.probabilities(points_demo)
+            if demo_key is not None:
+                self._demo_posteriors[demo_key] = p_demo
+        classes, key = self.classes, noun_key(noun)
+        mine, theirs = ((float(p_live[classes.index(key)]), float(p_demo[classes.index(key)])) if key in classes
+                        else (float("nan"), float("nan")))
+        return Recognition(key, float(np.sqrt(p_live * p_demo).sum()), mine, theirs, mine / max(theirs, 1e-12),
+                           classes[int(p_live.argmax())], classes[int(p_demo.argmax())])
+
+    def check(self, points_live: np.ndarray, points_demo: np.ndarray, noun: str,
+              demo_key: str | None = None) -> Recognition:
+        """The Recognition, or ObjectNotRecognized when the similarity or the noun's probability ratio is too low."""
+        r = self.recognise(points_live, points_demo, noun, demo_key)
+        low = []
+        if r.similarity < self.min_similarity:
+            low.append(f"its shape matches the demo's object {r.similarity:.2f} (min {self.min_similarity})")
+        if r.ratio < self.min_ratio:  # False for nan: an unknown noun is not judged
+            low.append(f"it is a {r.noun!r} with p={r.probability:.3f}, {r.ratio:.2f} times the demo object's "
+                       f"p={r.demo_probability:.3f} (min {self.min_ratio})")
+        if low:
+            raise ObjectNotRecognized(
+                f"the object segmented as {noun!r} does not look like one: {' and '.join(low)}; it looks most "
+                f"like a {r.live_best!r}, the demo's object like a {r.demo_best!r}. Not moving the robot. If it is "
+                "the right object, record a demo with it, or pass recognizer='none'")
+        return r
