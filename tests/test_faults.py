@@ -225,9 +225,11 @@ def test_out_of_reach_skips_tasks_with_a_held_tool_and_wrong_object_needs_a_mova
     from mt3.eval.evaluation import fault_applies
     from mt3.tasks.suite import SuiteConfig, TaskSuite
 
-    suite = TaskSuite(SuiteConfig(skills=("pick up mug", "open drawer", "light pillar candle with lighter"),
-                                  n_instances=1))
+    suite = TaskSuite(SuiteConfig(skills=("pick up mug", "open drawer", "light pillar candle with lighter",
+                                          "fold cloth"), n_instances=1))
     applies = {t.skill.name: (fault_applies("out-of-reach", t), fault_applies("wrong-object", t),
                               fault_applies("depth-bias", t)) for t in suite}
+    assert applies["fold cloth"][1] is False   # movable, but its fold joint cannot be set on a swapped-in object
+    del applies["fold cloth"]
     assert applies == {"pick up mug": (True, True, True), "open drawer": (True, False, True),
                        "light pillar candle with lighter": (False, True, True)}

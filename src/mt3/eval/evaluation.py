@@ -53,13 +53,15 @@ class EpisodeSetup:
 
 
 def fault_applies(fault: str | None, task: Any) -> bool:
-    """Whether the fault can be staged in the task: the wrong object needs a movable (free) target; a
-    target out of reach, no held object (a held tool reaches further) and a footprint that fits on
-    the table out of reach (`mt3.eval.faults.out_of_reach_applies`)."""
+    """Whether the fault can be staged in the task: the wrong object needs a movable (free) target
+    without joints (a swapped-in object cannot take a folded cloth's state); a target out of reach, no
+    held object (a held tool reaches further) and a footprint that fits on the table out of reach
+    (`mt3.eval.faults.out_of_reach_applies`)."""
     from mt3.sim.objects import CATEGORIES
 
     if fault == "wrong-object":
-        return CATEGORIES[task.instance.category].free
+        category = CATEGORIES[task.instance.category]
+        return category.free and not category.joints
     return fault != "out-of-reach" or (task.secondary is None and out_of_reach_applies(task.instance))
 
 
