@@ -4,9 +4,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from mt3.errors import ObjectNotRecognized
+
 from mt3.perception.learned import (DEFAULT_ENCODER_PATH, DEFAULT_POSE_PATH, NAME, LearnedGeometryEncoder,
                                     LearnedPoseEstimator)
 from mt3.perception.learned_segmentation import DEFAULT_SEGMENTER_PATH, LearnedSegmenter
+from mt3.perception.recognition import DEFAULT_RECOGNIZER_PATH, ShapeRecognizer
 
 
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
@@ -25,7 +28,8 @@ def box(rng: np.random.Generator, centre, half, n: int = 1500) -> np.ndarray:
     return (p * half + centre).astype(np.float32)
 
 
-@pytest.mark.parametrize("path", [DEFAULT_ENCODER_PATH, DEFAULT_POSE_PATH, DEFAULT_SEGMENTER_PATH])
+@pytest.mark.parametrize("path", [DEFAULT_ENCODER_PATH, DEFAULT_POSE_PATH, DEFAULT_SEGMENTER_PATH,
+                                  DEFAULT_RECOGNIZER_PATH])
 def test_weights_are_small_and_have_a_model_card(path):
     assert path.is_file(), f"{path} missing: train and ship it (see the model card)"
     assert path.stat().st_size <= 20 * 1024 * 1024
@@ -76,3 +80,16 @@ def test_shipped_segmenter_finds_the_target_of_a_benchmark_scene():
             assert (mask & truth).sum() / (mask | truth).sum() > 0.5, task.id
         finally:
             episode.world.close()
+
+
+def test_shipped_recognizer_tells_a_tall_cylinder_from_a_slab():
+    rec = ShapeRecognizer()
+    rng = np.random.default_rng(0)
+    candle = cylinder(rng, [0.6, 0.0, -0.1], 0.025, 0.12)
+    other_candle = cylinder(np.random.default_rng(1), [0.5, 0.2, -0.1], 0.025, 0.12)
+    slab = box(rng, [0.6, 0.0, -0.09], [0.12, 0.08, 0.01])
+    same = rec.recognise(other_candle, candle, "pillar candle")
+    assert same.similarity > 0.8 and same.similarity > rec.recognise(slab, candle, "pillar candle").similarity + 0.4
+    with pytest.raises(ObjectNotRecognized):
+        rec.check(slab, candle, "pillar candle")
+    assert np.array_equal(rec.probabilities(candle), ShapeRecognizer().probabilities(candle.copy()))

@@ -1,0 +1,124 @@
+"""The shape recognizer on a bench suite's clean and wrong-object scenes: how often it refuses each.
+
+For each seed, the suite's tasks (quick by default) are built as `mt3 bench` builds them:
+- demo clouds: the first frame of each seen task's demo scene (demo 0, `record_tracked_demo`'s
+  scene; the scripted motion is not run, since only the first frame is stored);
+- clean live clouds: the first frame of each task's evaluation rollouts 0 and 1;
+- wrong-object live clouds: the same scenes under the `wrong-object` fault (movable targets only).
+Masks are the simulator's (privileged, as `mt3 bench --segmenter truth`). Each live cloud is compared
+with every demo of its skill and the most similar is kept (retrieval picks by geometry, so this is
+what MT3 compares with when retrieval picks the most similar demo). A clean refusal is a false alarm;
+a wrong-object pass would be an unsafe motion if the rest of MT3 accepted it.
+
+Prints, per seed, the refusal rates at the shipped thresholds and on a grid of thresholds.
+
+Run: MUJOCO_GL=egl .venv/bin/python benchmarks/recognition.py [--suite quick] [--seeds 1 2] < /dev/null
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import mt3  # noqa: F401  (first: it makes rendering headless before mujoco is imported)
+import numpy as np
+
+from mt3.errors import SimError
+from mt3.eval.evaluation import evaluation_episode, fault_applies
+from mt3.perception.recognition import ShapeRecognizer, noun_key
+from mt3.perception.rgbd import object_points_world
+from mt3.tasks.episode import make_episode
+from mt3.tasks.suite import TaskSuite, suite_config
+
+
+def first_cloud(episode, label: str) -> np.ndarray | None:
+    """The target's cloud (N, 3) world frame in the episode's first frame (truth mask), None if hidden."""
+    try:
+        obs = episode.world.capture()
+        mask = obs.masks.get(label)
+        if mask is None or mask.sum() < 20:
+            return None
+        return object_points_world(obs, mask, voxel_size=0.005)
+    finally:
+        episode.world.close()
+
+
+def demo_clouds(suite: TaskSuite) -> dict[str, list[np.ndarray]]:
+    """{skill: the object clouds of its seen tasks' demo scenes}."""
+    out: dict[str, list[np.ndarray]] = {}
+    for task in suite:
+        if task.split != "seen":
+            continue
+        seed = int(suite.scene_rng(task, 0).integers(2**31))
+        try:
+            episode = make_episode(task, np.random.default_rng(seed), render=True, depth_noise=True, phrasing=0)
+        except SimError:
+            continue
+        cloud = first_cloud(episode, task.target)
+        if cloud is not None:
+            out.setdefault(task.skill.name, []).append(cloud)
+    return out
+
+
+def live_rows(suite: TaskSuite, demos: dict, recognizer: ShapeRecognizer) -> list[dict]:
+    """One row per live cloud: wrong (bool), best similarity over the skill's demos, and that demo's ratio."""
+    rows = []
+    for task in suite:
+        for k in (0, 1):
+            for fault in (None, "wrong-object"):
+                if fault is not None and not fault_applies(fault, task) or task.skill.name not in demos:
+                    continue
+                try:
+                    episode, _, _ = evaluation_episode(suite, task, k, True, "observed", fault)
+                except SimError:
+                    continue
+                cloud = first_cloud(episode, task.target)
+                if cloud is None or len(cloud) < 10:
+                    continue
+                best = None
+                for i, demo in enumerate(demos[task.skill.name]):
+                    r = recognizer.recognise(cloud, demo, task.target, demo_key=f"{task.skill.name}/{i}")
+                    if best is None or r.similarity > best.similarity:
+                        best = r
+                rows.append({"wrong": fault is not None, "similarity": best.similarity, "ratio": best.ratio,
+                             "noun": noun_key(task.target), "looks_like": best.live_best})
+    return rows
+
+
+def refused(row: dict, min_similarity: float, min_ratio: float) -> bool:
+    return row["similarity"] < min_similarity or row["ratio"] < min_ratio   # nan ratio: not judged
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--suite", default="quick")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--model", default=None, help="weights (default: the shipped shape_recognizer.pt)")
+    args = ap.parse_args()
+    recognizer = ShapeRecognizer(args.model)
+    grid = [(s, r) for s in (0.3, 0.4, 0.5) for r in (0.02, 0.05, 0.1)]
+    print("| seed | clean clouds | wrong-object clouds | clean refused (shipped thresholds) | wrong refused | time s |")
+    print("|---|---|---|---|---|---|")
+    per_seed = {}
+    for seed in args.seeds:
+        t = time.perf_counter()
+        suite = TaskSuite(suite_config(args.suite, seed=seed, split="all"))
+        rows = live_rows(suite, demo_clouds(suite), recognizer)
+        per_seed[seed] = rows
+        clean, wrong = [r for r in rows if not r["wrong"]], [r for r in rows if r["wrong"]]
+        rate = lambda rs, s, q: sum(refused(r, s, q) for r in rs) / max(len(rs), 1)  # noqa: E731
+        shipped = (recognizer.min_similarity, recognizer.min_ratio)
+        print(f"| {seed} | {len(clean)} | {len(wrong)} | {rate(clean, *shipped):.3f} | {rate(wrong, *shipped):.3f} "
+              f"| {time.perf_counter() - t:.0f} |")
+    print("\nGrid (all seeds pooled): min_similarity, min_ratio -> clean refused, wrong refused")
+    rows = [r for rs in per_seed.values() for r in rs]
+    clean, wrong = [r for r in rows if not r["wrong"]], [r for r in rows if r["wrong"]]
+    for s, q in grid:
+        print(f"  {s:.1f}, {q:.2f} -> {np.mean([refused(r, s, q) for r in clean]):.3f}, "
+              f"{np.mean([refused(r, s, q) for r in wrong]):.3f}")
+    missed = [r for r in wrong if not refused(r, recognizer.min_similarity, recognizer.min_ratio)]
+    print("\nWrong objects passed at the shipped thresholds: " +
+          "; ".join(f"{r['noun']} (looks like {r['looks_like']}, similarity {r['similarity']:.2f})" for r in missed))
+
+
+if __name__ == "__main__":
+    main()
