@@ -120,7 +120,7 @@ def test_mt3_refuses_a_wrong_object_before_moving(trained, store, skill, noun) -
     plan = policy.reset(make_observation({noun: (SHAPES["box"](1.0), T_live)}), skill)
     r = plan.extras["recognition"]
     assert r["similarity"] >= recognizer.min_similarity and plan.T_delta is not None
-    assert (r["ratio"] > 0.5) if noun == "box" else np.isnan(r["ratio"])
+    assert (r["ratio"] > 0.5) if noun == "box" else r["ratio"] is None   # an unknown noun: not judged
     policy = make_mt3_policy(store, **components(recognizer=recognizer))
     with pytest.raises(ObjectNotRecognized, match="does not look like"):
         policy.reset(make_observation({noun: (SHAPES["mug"](1.0), T_live)}), skill)   # a mug under the label

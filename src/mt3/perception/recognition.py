@@ -52,7 +52,8 @@ class Recognition:
     demo_best: str
 
     def to_json(self) -> dict[str, Any]:
-        return asdict(self)
+        """Plain JSON (nan, for a noun the classifier does not know, becomes None)."""
+        return {k: None if isinstance(v, float) and np.isnan(v) else v for k, v in asdict(self).items()}
 
 
 class ShapeRecognizer:
