@@ -490,8 +490,8 @@ train_app.command("encoder")(_perception_command(
 train_app.command("pose")(_perception_command(
     "pose", "Train the 4-DoF pose regressor (yaw bins + residual + translation) on pairs of domain-randomised views."))
 train_app.command("recognizer")(_perception_command(
-    "recognizer", "Train the shape recognizer (PointNet++ classifier over the library's nouns) that checks a "
-                  "segmented object has the shape of its noun."))
+    "recognizer", "Train the shape recognizer (PointNet++ classifier over the library's nouns) with which MT3 "
+                  "checks that the segmented object resembles the retrieved demo's before any motion."))
 
 
 @train_app.command("segmenter")
