@@ -7,7 +7,8 @@ import pytest
 from mt3.errors import ConfigError
 from mt3.sim.objects.base import TRAINING_SEED
 from mt3.sim.perception_data import (PerceptionDataConfig, PerceptionDataset, default_sources, generate,
-                                     generate_pairs, load_or_generate, procedural_sources, robosuite_sources)
+                                     generate_pairs, load_or_generate, procedural_sources, recognizer_splits,
+                                     robosuite_sources)
 from mt3.sim.scene import TABLE_HEIGHT
 
 
@@ -30,6 +31,13 @@ def test_shapes_splits_and_determinism(small):
     assert np.array_equal(again.points_world, ds.points_world) and np.array_equal(again.T_world_obj, ds.T_world_obj)
     other = generate(PerceptionDataConfig(**{**cfg.__dict__, "seed": 1}), sources)
     assert not np.allclose(other.T_world_obj, ds.T_world_obj)
+
+
+def test_recognizer_splits_train_on_held_out_categories_and_validate_on_unseen_instances(small):
+    _, _, ds = small
+    train, val = recognizer_splits(ds)
+    assert set(train.object_index) == {0, 2, 3} and set(val) == {"val_instance"}
+    assert set(val["val_instance"].object_index) == {1} and len(train) + len(val["val_instance"]) == len(ds)
 
 
 def test_symmetry_orders_measured_on_the_objects(small):
