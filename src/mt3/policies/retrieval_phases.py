@@ -24,19 +24,33 @@ from mt3.retrieval.hierarchical import HierarchicalRetriever
 from mt3.robot.protocol import Observation
 
 
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
+
+
 class DemoCache:
-    """Keeps the last few demos read from the store (both phases read the same one per episode)."""
+    """Keeps the last few demos, and their stored object clouds, read from the store (the recognizer, the
+    pose estimator and both phases read the same ones per episode)."""
 
     def __init__(self, store: Any, size: int = 4):
         self.store, self.size = store, size
         self._demos: dict[str, Demo] = {}
+        self._points: dict[str, np.ndarray] = {}
 
     def get(self, demo_id: str) -> Demo:
-        if demo_id not in self._demos:
-            if len(self._demos) >= self.size:
-                self._demos.pop(next(iter(self._demos)))
-            self._demos[demo_id] = self.store.get(demo_id)
-        return self._demos[demo_id]
+        return self._cached(self._demos, demo_id, self.store.get)
+
+    def points(self, demo_id: str) -> np.ndarray:
+        """The demo's stored object cloud (M, 3) float32, world frame (`DemoStore.points`), read-only (shared)."""
+        return self._cached(self._points, demo_id, lambda i: _read_only(self.store.points(i)))
+
+    def _cached(self, cache: dict[str, Any], demo_id: str, read: Any) -> Any:
+        if demo_id not in cache:
+            if len(cache) >= self.size:
+                cache.pop(next(iter(cache)))
+            cache[demo_id] = read(demo_id)
+        return cache[demo_id]
 
 
 class RetrievalStep:
@@ -91,7 +105,7 @@ class RetrievalStep:
 
         if self.recognizer is not None:
             t = time.perf_counter()
-            recognition = self.recognizer.check(points_live, self.store.points(plan.demo_id), plan.object_name,
+            recognition = self.recognizer.check(points_live, self.demos.points(plan.demo_id), plan.object_name,
                                                 demo_key=plan.demo_id)
             plan.extras["recognition"] = recognition.to_json()
             timings["recognize"] = time.perf_counter() - t
@@ -122,7 +136,7 @@ class RetrievalAlignment:
         self._target: Action | None = None
 
     def _estimate(self, demo_id: str, points_live: np.ndarray, center: np.ndarray):
-        points_demo = self.retrieval.store.points(demo_id)  # the stored object cloud, world frame
+        points_demo = self.retrieval.demos.points(demo_id)  # the stored object cloud, world frame
         try:
             return self.estimator.estimate(points_demo, points_live, rotation_center=center)
         except InvalidTransform as exc:  # a diverged estimate: never move the robot on it
