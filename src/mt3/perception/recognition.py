@@ -26,7 +26,7 @@ import torch
 from mt3.errors import ConfigError, InvalidPointCloud, ObjectNotRecognized
 from mt3.geometry import pointcloud
 from mt3.perception.learned import ASSETS, resample
-from mt3.perception.models.shape_classifier import ShapeClassifier
+from mt3.perception.models.shape_classifier import ShapeClassifier, turned_about_centroid
 from mt3.perception.segmentation import normalise_label
 
 DEFAULT_RECOGNIZER_PATH = ASSETS / "shape_recognizer.pt"
@@ -77,6 +77,7 @@ class ShapeRecognizer:
         self.turns, self.seed = int(turns), int(seed)
         self.device = torch.device(device)
         self._demo_posteriors: dict[str, np.ndarray] = {}
+        self._classes: list[str] | None = None
 
     @property
     def model(self) -> ShapeClassifier:
@@ -87,7 +88,9 @@ class ShapeRecognizer:
     @property
     def classes(self) -> list[str]:
         """The nouns the classifier knows, as `noun_key` spells them."""
-        return [noun_key(c) for c in self.model.config.classes]
+        if self._classes is None:
+            self._classes = [noun_key(c) for c in self.model.config.classes]
+        return self._classes
 
     @torch.no_grad()
     def probabilities(self, points_world: np.ndarray) -> np.ndarray:
@@ -95,12 +98,9 @@ class ShapeRecognizer:
         model = self.model
         points = pointcloud.validate_points(points_world, "points_world")
         pts = resample(points, model.config.backbone.n_points, self.seed).astype(np.float64)
-        centre = pts.mean(0)
-        clouds = []
-        for yaw in np.arange(self.turns) * (2 * np.pi / self.turns):
-            c, s = np.cos(yaw), np.sin(yaw)
-            clouds.append((pts - centre) @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) + centre)
-        logits = model(torch.as_tensor(np.stack(clouds), dtype=torch.float32, device=self.device))
+        yaws = np.arange(self.turns) * (2 * np.pi / self.turns)
+        clouds = turned_about_centroid(np.repeat(pts[None], self.turns, axis=0), yaws)
+        logits = model(torch.as_tensor(clouds, dtype=torch.float32, device=self.device))
         p = torch.softmax(logits, -1).mean(0).cpu().numpy().astype(np.float64)
         if not np.all(np.isfinite(p)):
             raise InvalidPointCloud(f"a cloud (max |coordinate| {float(np.abs(pts).max()):.3g} m) overflows the "

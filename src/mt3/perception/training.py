@@ -25,7 +25,7 @@ from mt3.perception.models.checkpoint import SavableModel, to_jsonable
 from mt3.perception.models.occupancy import OccupancyConfig, OccupancyEncoder, occupancy_loss
 from mt3.perception.models.pose_regressor import (PoseRegressor, PoseRegressorConfig, PoseTargets, pose_loss,
                                                   symmetric_targets)
-from mt3.perception.models.shape_classifier import ShapeClassifier, ShapeClassifierConfig
+from mt3.perception.models.shape_classifier import ShapeClassifier, ShapeClassifierConfig, turned_about_centroid
 
 
 class Views(Protocol):
@@ -263,12 +263,8 @@ def turned(points: np.ndarray, rng: np.random.Generator, scale_jitter: float = 0
     """Clouds (B, n, 3) each turned about z through its centroid by a random yaw and scaled by
     1 + U(-scale_jitter, scale_jitter) about that centroid."""
     yaw = rng.uniform(-np.pi, np.pi, len(points))
-    c, s = np.cos(yaw), np.sin(yaw)
-    R = np.zeros((len(points), 3, 3))
-    R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, -s, s, c, 1.0
-    scale = 1.0 + rng.uniform(-scale_jitter, scale_jitter, (len(points), 1, 1))
-    centre = points.mean(1, keepdims=True)
-    return (np.einsum("bij,bnj->bni", R, points - centre) * scale + centre).astype(np.float32)
+    scale = 1.0 + rng.uniform(-scale_jitter, scale_jitter, len(points))
+    return turned_about_centroid(points, yaw, scale).astype(np.float32)
 
 
 @torch.no_grad()

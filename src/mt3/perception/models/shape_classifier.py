@@ -9,14 +9,24 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
 import torch
 from torch import Tensor, nn
 
 from mt3.config import plain_fields
 from mt3.errors import ModelError
+from mt3.geometry import so3
 from mt3.perception.models.checkpoint import SavableModel
 from mt3.perception.models.occupancy import small_backbone
 from mt3.perception.models.pointnet2 import PointNet2Config, PointNet2Encoder, mlp
+
+
+def turned_about_centroid(points: np.ndarray, yaw: np.ndarray, scale: np.ndarray | float = 1.0) -> np.ndarray:
+    """Clouds (B, n, 3) each turned about z through its centroid by yaw (B,) radians and scaled by
+    `scale` ((B,) or scalar) about it: the training augmentation and the run-time yaw turns."""
+    centre = points.mean(1, keepdims=True)
+    scale = np.reshape(np.asarray(scale, dtype=np.float64), (-1, 1, 1))
+    return np.einsum("bij,bnj->bni", so3.rot_z(yaw), points - centre) * scale + centre
 
 
 @dataclass
