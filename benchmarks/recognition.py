@@ -80,12 +80,13 @@ def live_rows(suite: TaskSuite, demos: dict, recognizer: ShapeRecognizer) -> lis
                     if best is None or r.similarity > best.similarity:
                         best = r
                 rows.append({"wrong": fault is not None, "similarity": best.similarity, "ratio": best.ratio,
-                             "noun": noun_key(task.target), "looks_like": best.live_best})
+                             "size_ratio": best.size_ratio, "noun": noun_key(task.target), "looks_like": best.live_best})
     return rows
 
 
-def refused(row: dict, min_similarity: float, min_ratio: float) -> bool:
-    return row["similarity"] < min_similarity or row["ratio"] < min_ratio   # nan ratio: not judged
+def refused(row: dict, min_similarity: float, min_ratio: float, max_size_ratio: float) -> bool:
+    return (row["similarity"] < min_similarity or row["ratio"] < min_ratio   # nan ratio: not judged
+            or row["size_ratio"] > max_size_ratio)
 
 
 def main() -> None:
@@ -95,7 +96,7 @@ def main() -> None:
     ap.add_argument("--model", default=None, help="weights (default: the shipped shape_recognizer.pt)")
     args = ap.parse_args()
     recognizer = ShapeRecognizer(args.model)
-    grid = [(s, r) for s in (0.3, 0.4, 0.5) for r in (0.02, 0.05, 0.1)]
+    grid = [(s, r, z) for s in (0.3, 0.4, 0.5) for r in (0.02, 0.05, 0.1) for z in (1.2, 1.3, 1.5, np.inf)]
     print("| seed | clean clouds | wrong-object clouds | clean refused (shipped thresholds) | wrong refused | time s |")
     print("|---|---|---|---|---|---|")
     per_seed = {}
@@ -105,19 +106,20 @@ def main() -> None:
         rows = live_rows(suite, demo_clouds(suite), recognizer)
         per_seed[seed] = rows
         clean, wrong = [r for r in rows if not r["wrong"]], [r for r in rows if r["wrong"]]
-        rate = lambda rs, s, q: sum(refused(r, s, q) for r in rs) / max(len(rs), 1)  # noqa: E731
-        shipped = (recognizer.min_similarity, recognizer.min_ratio)
+        rate = lambda rs, s, q, z: sum(refused(r, s, q, z) for r in rs) / max(len(rs), 1)  # noqa: E731
+        shipped = (recognizer.min_similarity, recognizer.min_ratio, recognizer.max_size_ratio)
         print(f"| {seed} | {len(clean)} | {len(wrong)} | {rate(clean, *shipped):.3f} | {rate(wrong, *shipped):.3f} "
               f"| {time.perf_counter() - t:.0f} |")
-    print("\nGrid (all seeds pooled): min_similarity, min_ratio -> clean refused, wrong refused")
+    print("\nGrid (all seeds pooled): min_similarity, min_ratio, max_size_ratio -> clean refused, wrong refused")
     rows = [r for rs in per_seed.values() for r in rs]
     clean, wrong = [r for r in rows if not r["wrong"]], [r for r in rows if r["wrong"]]
-    for s, q in grid:
-        print(f"  {s:.1f}, {q:.2f} -> {np.mean([refused(r, s, q) for r in clean]):.3f}, "
-              f"{np.mean([refused(r, s, q) for r in wrong]):.3f}")
-    missed = [r for r in wrong if not refused(r, recognizer.min_similarity, recognizer.min_ratio)]
+    for s, q, z in grid:
+        print(f"  {s:.1f}, {q:.2f}, {z:.1f} -> {np.mean([refused(r, s, q, z) for r in clean]):.3f}, "
+              f"{np.mean([refused(r, s, q, z) for r in wrong]):.3f}")
+    missed = [r for r in wrong if not refused(r, *shipped)]
     print("\nWrong objects passed at the shipped thresholds: " +
-          "; ".join(f"{r['noun']} (looks like {r['looks_like']}, similarity {r['similarity']:.2f})" for r in missed))
+          "; ".join(f"{r['noun']} (looks like {r['looks_like']}, similarity {r['similarity']:.2f}, widths {r['size_ratio']:.2f}x)"
+                     for r in missed))
 
 
 if __name__ == "__main__":

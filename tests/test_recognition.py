@@ -12,10 +12,10 @@ from synthetic_rgbd import box_object, components, cylinder_object, make_demo, m
 
 from mt3.data.store import DemoStore  # noqa: E402
 from mt3.errors import ConfigError, InvalidPointCloud, ModelError, ObjectNotRecognized  # noqa: E402
-from mt3.geometry import se3  # noqa: E402
+from mt3.geometry import se3, so3  # noqa: E402
 from mt3.perception.models.pointnet2 import PointNet2Config  # noqa: E402
 from mt3.perception.models.shape_classifier import ShapeClassifier, ShapeClassifierConfig  # noqa: E402
-from mt3.perception.recognition import ShapeRecognizer, noun_key  # noqa: E402
+from mt3.perception.recognition import ShapeRecognizer, horizontal_extent, noun_key  # noqa: E402
 from mt3.perception.rgbd import object_points_world  # noqa: E402
 from mt3.perception.training import RecognizerTrainConfig, TrainConfig, train_recognizer, turned  # noqa: E402
 from mt3.policies.mt3 import make_mt3_policy  # noqa: E402
@@ -96,6 +96,8 @@ def test_bad_inputs_get_mt3_errors(trained) -> None:
         rec.probabilities(np.full((50, 3), np.nan))
     with pytest.raises(ConfigError):
         ShapeRecognizer(trained.path, turns=0)
+    with pytest.raises(ConfigError):
+        ShapeRecognizer(trained.path, max_size_ratio=0.9)
     with pytest.raises(ModelError):
         ShapeClassifierConfig(classes=("mug",))
     with pytest.raises(ModelError):
@@ -140,11 +142,41 @@ def test_each_threshold_refuses_just_above_the_measured_value(trained) -> None:
     live, demo = _cloud(view("box", rng), "box"), _cloud(view("box", rng), "box")
     r = ShapeRecognizer(trained.path).recognise(live, demo, "box", demo_key="d0")
     assert 0 <= r.similarity <= 1 + 1e-9 and r.ratio == pytest.approx(r.probability / r.demo_probability)
-    below = ShapeRecognizer(trained.path, min_similarity=r.similarity - 1e-6, min_ratio=0.0)
+    wide = np.inf   # the width test off, unless it is the one tested
+    below = ShapeRecognizer(trained.path, min_similarity=r.similarity - 1e-6, min_ratio=0.0, max_size_ratio=wide)
     assert below.check(live, demo, "box").similarity == pytest.approx(r.similarity)
     with pytest.raises(ObjectNotRecognized, match="matches the demo's object"):
-        ShapeRecognizer(trained.path, min_similarity=r.similarity + 1e-6, min_ratio=0.0).check(live, demo, "box")
+        ShapeRecognizer(trained.path, min_similarity=r.similarity + 1e-6, min_ratio=0.0,
+                        max_size_ratio=wide).check(live, demo, "box")
     if r.ratio < 1:   # the near miss of the ratio threshold (a ratio >= 1 cannot be refused by it)
         with pytest.raises(ObjectNotRecognized, match="times the demo object's"):
-            ShapeRecognizer(trained.path, min_similarity=0.0, min_ratio=r.ratio + 1e-6).check(live, demo, "box")
-    ShapeRecognizer(trained.path, min_similarity=0.0, min_ratio=0.999).check(live, demo, "widget")  # unknown noun
+            ShapeRecognizer(trained.path, min_similarity=0.0, min_ratio=r.ratio + 1e-6,
+                            max_size_ratio=wide).check(live, demo, "box")
+    ShapeRecognizer(trained.path, min_similarity=0.0, min_ratio=0.999, max_size_ratio=wide).check(live, demo, "widget")
+    assert r.size_ratio >= 1
+    ShapeRecognizer(trained.path, min_similarity=0.0, min_ratio=0.0, max_size_ratio=r.size_ratio + 1e-6).check(
+        live, demo, "box")
+    if r.size_ratio > 1:
+        with pytest.raises(ObjectNotRecognized, match="width"):
+            ShapeRecognizer(trained.path, min_similarity=0.0, min_ratio=0.0,
+                            max_size_ratio=max(r.size_ratio - 1e-6, 1.0)).check(live, demo, "box")
+
+
+def test_horizontal_extent_is_the_long_side_at_any_yaw() -> None:
+    rng = np.random.default_rng(3)
+    for yaw in (0.0, 0.7, 2.0):
+        xy = rng.uniform([-0.1, -0.03], [0.1, 0.03], size=(4000, 2))
+        pts = np.c_[xy @ so3.rot_z(yaw)[:2, :2].T + [0.6, 0.1], rng.uniform(0, 0.05, 4000)]
+        assert horizontal_extent(pts) == pytest.approx(0.2 * 0.96, rel=0.03)   # the 2nd-98th percentile span
+
+
+def test_a_narrower_object_of_the_same_shape_is_refused_by_its_width(trained) -> None:
+    """A glue stick for a salt shaker: both plain cylinders, one half as wide."""
+    T = se3.make_4dof(0.6, 0.0, 0.0, 0.0)
+    demo = _cloud(make_observation({"mug": (cylinder_object(0.03, 0.13), T)}), "mug")
+    same = _cloud(make_observation({"mug": (cylinder_object(0.032, 0.13), T)}), "mug")
+    narrow = _cloud(make_observation({"mug": (cylinder_object(0.015, 0.13), T)}), "mug")
+    rec = ShapeRecognizer(trained.path, min_similarity=0.0, min_ratio=0.0)   # the width test alone (default 1.3)
+    assert rec.check(same, demo, "mug").size_ratio < 1.15
+    with pytest.raises(ObjectNotRecognized, match="width"):
+        rec.check(narrow, demo, "mug")

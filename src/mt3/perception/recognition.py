@@ -9,10 +9,13 @@ yaw turns. Two things are compared:
   `similarity`): a check against what the user demonstrated, so it also works for objects and nouns
   the classifier was never trained on, where it reads the posterior as a shape descriptor;
 - the live posterior of the noun relative to the demo object's (`ratio`), when the classifier knows
-  the noun: the live object must not be much less of a "mug" than the demo's mug was.
-Either below its threshold raises `ObjectNotRecognized` (a `SegmentationFailed`). The defaults
-(0.4 and 0.05) were chosen on development seeds 5 and 6 of the quick suite (the README's
-"Recognition" paragraph).
+  the noun: the live object must not be much less of a "mug" than the demo's mug was;
+- the live object's width relative to the demo object's (`size_ratio`, the larger over the smaller,
+  of `horizontal_extent`): two categories of one shape in different sizes (a glue stick and a salt
+  shaker are both plain cylinders) give similar posteriors but not similar widths.
+The first two below their thresholds, or the third above its, raise `ObjectNotRecognized` (a
+`SegmentationFailed`). The defaults (0.4, 0.05 and 1.3) were chosen on development seeds 5 and 6 of
+the quick suite (the README's "Recognition" paragraph).
 """
 from __future__ import annotations
 
@@ -32,6 +35,16 @@ from mt3.perception.segmentation import normalise_label
 DEFAULT_RECOGNIZER_PATH = ASSETS / "shape_recognizer.pt"
 
 
+def horizontal_extent(points_world: np.ndarray) -> float:
+    """Width (m) of a world-frame cloud (N, 3): the 2nd-98th percentile span of its x, y projection
+    along that projection's principal axis (robust to stray mask pixels; yaw-invariant)."""
+    xy = points_world[:, :2].astype(np.float64)
+    xy = xy - xy.mean(0)
+    axis = np.linalg.eigh(xy.T @ xy)[1][:, -1]
+    lo, hi = np.percentile(xy @ axis, [2, 98])
+    return float(hi - lo)
+
+
 def noun_key(name: str) -> str:
     """A noun as the classifier's classes are matched: normalised, "_" read as a space ("Salt_Shaker" -> "salt shaker")."""
     return normalise_label(str(name).replace("_", " "))
@@ -41,13 +54,15 @@ def noun_key(name: str) -> str:
 class Recognition:
     """One check: the noun asked for; the Bhattacharyya coefficient in [0, 1] of the live and demo
     posteriors; the live and the demo posterior of the noun and their ratio (nan when the classifier
-    does not know the noun); the most probable noun of the live and of the demo object."""
+    does not know the noun); the larger over the smaller of the two objects' `horizontal_extent`
+    (>= 1); the most probable noun of the live and of the demo object."""
 
     noun: str
     similarity: float
     probability: float
     demo_probability: float
     ratio: float
+    size_ratio: float
     live_best: str
     demo_best: str
 
@@ -61,22 +76,26 @@ class ShapeRecognizer:
     ObjectNotRecognized before any motion.
 
     model: a ShapeClassifier or a weights path (None: the shipped weights, loaded on first use).
-    min_similarity, min_ratio: the refusal thresholds (see the module docstring).
-    turns: yaw turns averaged (>= 1). Demo posteriors are cached by `demo_key` (a demo id).
+    min_similarity, min_ratio, max_size_ratio: the refusal thresholds (see the module docstring;
+    max_size_ratio=inf turns the width test off). turns: yaw turns averaged (>= 1). A demo object's
+    posterior and width are cached by `demo_key` (a demo id).
     """
 
     name = "shape"
 
     def __init__(self, model: ShapeClassifier | str | Path | None = None, min_similarity: float = 0.4,
-                 min_ratio: float = 0.05, turns: int = 4, seed: int = 0, device: str = "cpu"):
-        if not (0 <= min_similarity < 1 and 0 <= min_ratio < 1) or turns < 1:
-            raise ConfigError(f"ShapeRecognizer needs thresholds in [0, 1) and turns >= 1, got min_similarity="
-                              f"{min_similarity}, min_ratio={min_ratio}, turns={turns}")
+                 min_ratio: float = 0.05, max_size_ratio: float = 1.3, turns: int = 4, seed: int = 0,
+                 device: str = "cpu"):
+        if not (0 <= min_similarity < 1 and 0 <= min_ratio < 1 and max_size_ratio >= 1) or turns < 1:
+            raise ConfigError(f"ShapeRecognizer needs min_similarity and min_ratio in [0, 1), max_size_ratio >= 1 "
+                              f"and turns >= 1, got min_similarity={min_similarity}, min_ratio={min_ratio}, "
+                              f"max_size_ratio={max_size_ratio}, turns={turns}")
         self._model = model
         self.min_similarity, self.min_ratio = float(min_similarity), float(min_ratio)
+        self.max_size_ratio = float(max_size_ratio)
         self.turns, self.seed = int(turns), int(seed)
         self.device = torch.device(device)
-        self._demo_posteriors: dict[str, np.ndarray] = {}
+        self._demo_features: dict[str, tuple[np.ndarray, float]] = {}
         self._classes: list[str] | None = None
 
     @property
@@ -111,20 +130,24 @@ class ShapeRecognizer:
                   demo_key: str | None = None) -> Recognition:
         """The Recognition of the live cloud against the demo's object cloud and `noun`; refuses nothing."""
         p_live = self.probabilities(points_live)
-        p_demo = self._demo_posteriors.get(demo_key) if demo_key is not None else None
-        if p_demo is None:
-            p_demo = self.probabilities(points_demo)
+        demo = self._demo_features.get(demo_key) if demo_key is not None else None
+        if demo is None:
+            demo = self.probabilities(points_demo), horizontal_extent(points_demo)
             if demo_key is not None:
-                self._demo_posteriors[demo_key] = p_demo
+                self._demo_features[demo_key] = demo
+        p_demo, width_demo = demo
+        width_live = horizontal_extent(points_live)
         classes, key = self.classes, noun_key(noun)
         mine, theirs = ((float(p_live[classes.index(key)]), float(p_demo[classes.index(key)])) if key in classes
                         else (float("nan"), float("nan")))
+        size_ratio = max(width_live, width_demo) / max(min(width_live, width_demo), 1e-4)
         return Recognition(key, float(np.sqrt(p_live * p_demo).sum()), mine, theirs, mine / max(theirs, 1e-12),
-                           classes[int(p_live.argmax())], classes[int(p_demo.argmax())])
+                           size_ratio, classes[int(p_live.argmax())], classes[int(p_demo.argmax())])
 
     def check(self, points_live: np.ndarray, points_demo: np.ndarray, noun: str,
               demo_key: str | None = None) -> Recognition:
-        """The Recognition, or ObjectNotRecognized when the similarity or the noun's probability ratio is too low."""
+        """The Recognition, or ObjectNotRecognized when the similarity or the noun's probability ratio is
+        too low, or the widths differ too much."""
         r = self.recognise(points_live, points_demo, noun, demo_key)
         low = []
         if r.similarity < self.min_similarity:
@@ -132,6 +155,9 @@ class ShapeRecognizer:
         if r.ratio < self.min_ratio:  # False for nan: an unknown noun is not judged
             low.append(f"it is a {r.noun!r} with p={r.probability:.3f}, {r.ratio:.2f} times the demo object's "
                        f"p={r.demo_probability:.3f} (min {self.min_ratio})")
+        if r.size_ratio > self.max_size_ratio:
+            low.append(f"its width and the demo object's differ by a factor of {r.size_ratio:.2f} "
+                       f"(max {self.max_size_ratio})")
         if low:
             raise ObjectNotRecognized(
                 f"the object segmented as {noun!r} does not look like one: {' and '.join(low)}; it looks most "
