@@ -26,7 +26,10 @@ SEGMENTER_CHOICES: dict[str, str] = {"truth": "mt3.perception.segmentation:Groun
                                      "grounding-dino-sam": "mt3.perception.open_vocab:GroundingDinoSamSegmenter"}
 #: Shape checks of the segmented object before any motion ("none": no check).
 RECOGNIZER_CHOICES: dict[str, str | None] = {"shape": "mt3.perception.recognition:ShapeRecognizer", "none": None}
+#: Camera drift checks of the live scene against the retrieved demo's first frame ("none": the calibration is trusted).
+CAMERA_CHECK_CHOICES: dict[str, str | None] = {"demo": "mt3.perception.camera_drift:CameraDriftCheck", "none": None}
 DEFAULT_ENCODER, DEFAULT_ESTIMATOR, DEFAULT_SEGMENTER, DEFAULT_RECOGNIZER = "voxel", "learned", "truth", "shape"
+DEFAULT_CAMERA_CHECK = "none"
 
 
 def _named(kind: str, choices: dict[str, str], value: Any, **kwargs: Any) -> Any:
@@ -50,11 +53,12 @@ NEEDS_WORKSPACE = {"voxel"}
 
 
 def default_components(encoder: Any = None, estimator: Any = None, segmenter: Any = None,
-                       workspace: Workspace | None = None, recognizer: Any = None) -> dict[str, Any]:
-    """The geometry encoder, pose estimator, segmenter and recognizer: each given object is kept, a name
-    from ENCODER_CHOICES / ESTIMATOR_CHOICES / SEGMENTER_CHOICES / RECOGNIZER_CHOICES is built, None gets
-    the default. An encoder that needs a workspace ("voxel") is None until one is given; the recognizer
-    "none" is None (no shape check).
+                       workspace: Workspace | None = None, recognizer: Any = None,
+                       camera_check: Any = None) -> dict[str, Any]:
+    """The geometry encoder, pose estimator, segmenter, recognizer and camera check: each given object is
+    kept, a name from ENCODER_CHOICES / ESTIMATOR_CHOICES / SEGMENTER_CHOICES / RECOGNIZER_CHOICES /
+    CAMERA_CHECK_CHOICES is built, None gets the default. An encoder that needs a workspace ("voxel") is
+    None until one is given; the recognizer and camera check "none" are None (no check).
 
     This is the single place the defaults are chosen.
     """
@@ -66,7 +70,10 @@ def default_components(encoder: Any = None, estimator: Any = None, segmenter: An
     estimator = _named("pose estimator", ESTIMATOR_CHOICES, DEFAULT_ESTIMATOR if estimator is None else estimator)
     segmenter = _named("segmenter", SEGMENTER_CHOICES, DEFAULT_SEGMENTER if segmenter is None else segmenter)
     recognizer = _named("recognizer", RECOGNIZER_CHOICES, DEFAULT_RECOGNIZER if recognizer is None else recognizer)
-    return {"encoder": encoder, "estimator": estimator, "segmenter": segmenter, "recognizer": recognizer}
+    camera_check = _named("camera check", CAMERA_CHECK_CHOICES,
+                          DEFAULT_CAMERA_CHECK if camera_check is None else camera_check)
+    return {"encoder": encoder, "estimator": estimator, "segmenter": segmenter, "recognizer": recognizer,
+            "camera_check": camera_check}
 
 
 def derived_workspace(store: Any) -> Workspace | None:
@@ -90,10 +97,13 @@ class MT3:
     derived from the demos (their clouds' bounding box plus a margin) and grows, re-embedding the
     store, when a demo lies outside it. recognizer: the shape check of the segmented object before
     any motion (default "shape", `mt3.perception.recognition.ShapeRecognizer`; "none": no check).
+    camera_check: "demo" checks the head camera against the retrieved demo's scene and corrects a small
+    drift, refusing a large one (`mt3.perception.camera_drift.CameraDriftCheck`); default "none".
     """
 
     def __init__(self, store: Any, encoder: Any = None, estimator: Any = None, segmenter: Any = None,
-                 workspace: Workspace | None = None, recognizer: Any = None, **options: Any):
+                 workspace: Workspace | None = None, recognizer: Any = None, camera_check: Any = None,
+                 **options: Any):
         if isinstance(store, (str, os.PathLike)):
             from mt3.data.store import DemoStore
 
@@ -101,9 +111,9 @@ class MT3:
         self.store = store
         self._encoder_choice, self._fixed_workspace = encoder, workspace is not None
         self.workspace = workspace if workspace is not None else derived_workspace(store)
-        parts = default_components(encoder, estimator, segmenter, self.workspace, recognizer)
+        parts = default_components(encoder, estimator, segmenter, self.workspace, recognizer, camera_check)
         self.encoder, self.estimator, self.segmenter = parts["encoder"], parts["estimator"], parts["segmenter"]
-        self.recognizer = parts["recognizer"]
+        self.recognizer, self.camera_check = parts["recognizer"], parts["camera_check"]
         embed_store(store, self.encoder)
         self.options = options  # k and SkillMatcher options (threshold, margin, embedder, llm)
         self._policy: PhasedPolicy | None = None
@@ -151,7 +161,8 @@ class MT3:
         if self.encoder is None:
             raise RetrievalFailed("the demo store is empty; add demonstrations with MT3.add_demo(demo) first")
         return make_mt3_policy(self.store, encoder=self.encoder, estimator=self.estimator,
-                               segmenter=self.segmenter, recognizer=self.recognizer, **self.options)
+                               segmenter=self.segmenter, recognizer=self.recognizer, camera_check=self.camera_check,
+                               **self.options)
 
     def plan(self, observation: Observation, command: str) -> Plan:
         """The decision for `command` in this observation (retrieved demo, T_delta, alignment pose); nothing moves.

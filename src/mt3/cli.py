@@ -111,6 +111,7 @@ def bench(
     world_shift: Optional[str] = typer.Option(None, help="X,Y,Z,YAW_DEG: the methods see the robot, camera and demos in a world frame moved by this."),
     segmenter: Optional[str] = typer.Option(None, help="Target segmentation of every method, demos included: truth (simulator masks) or learned (default: mt3.api's)."),
     recognizer: Optional[str] = typer.Option(None, help="Shape check of the segmented object before any motion (mt3 and the retrieving BC hybrids): shape (the shipped classifier; default) or none."),
+    camera_check: Optional[str] = typer.Option(None, "--camera-check", help="Camera drift check of the live scene against the retrieved demo's first frame, correcting a small drift and refusing a large one (mt3 and the retrieving BC hybrids): demo or none (default)."),
     planning_scene: Optional[str] = typer.Option(None, help="What rollouts plan around: observed (head-camera depth cloud + the known table; default) or truth (the simulator's geometry)."),
     workers: Optional[int] = typer.Option(None, help="Parallel demo and episode jobs. 1 runs in this process; more run as Ray tasks on a local Ray instance (about 10 s to start and warm up). Default: the machine's cores, at most one per 2 GiB of memory and per 12 demos + episodes (a small run stays in process). Results do not depend on it."),
     ray_address: Optional[str] = typer.Option(None, help="Join this Ray cluster (auto or HOST:PORT) instead of starting one; its CPUs set the parallelism. Needs mt3 on every node and --out on a shared file system."),
@@ -130,7 +131,8 @@ def bench(
                         perturb_grasp=perturb_grasp,
                         checkpoints=_checkpoints(checkpoint), encoder=encoder,
                         estimator=estimator, world_shift=_floats(world_shift, 4, "--world-shift"),
-                        segmenter=segmenter, recognizer=recognizer, planning_scene=planning_scene, workers=workers,
+                        segmenter=segmenter, recognizer=recognizer, camera_check=camera_check,
+                        planning_scene=planning_scene, workers=workers,
                         ray_address=ray_address, resume=resume, faults=_csv(faults), safety=safety,
                         record_rerun=record_rerun)
         if workers is None:

@@ -70,6 +70,12 @@ class RegistrationFailed(MT3Error):
         super().__init__(message)
 
 
+
+class CameraMoved(RegistrationFailed):
+    """The live scene registers to the demos' only with a correction too large to be calibration drift:
+    the head camera (or the workcell) has moved since the demos were recorded."""
+
+
 class PlanningFailed(MT3Error):
     """No collision-free motion to the goal was found; the robot did not move."""
 

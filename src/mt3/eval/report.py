@@ -107,7 +107,10 @@ def render_markdown(records: list[dict[str, Any]], config: dict[str, Any]) -> st
          "uniform sample; `mt3 bench --resume` finishes the run).\n\n" if config.get("partial") else "")
         + f"Methods: {', '.join(methods)}. Episodes: {len(records)}. "
         f"Suite: {json.dumps(config.get('suite', {}))}."
-        + (f" Perception: {config['encoder']} encoder, {config['estimator']} pose estimator." if "estimator" in config else "")
+        + (f" Perception: {config['encoder']} encoder, {config['estimator']} pose estimator"
+           f"{', shape recognizer' if config.get('recognizer') == 'shape' else ''}"
+           f"{', camera drift check against the demos' if config.get('camera_check') == 'demo' else ''}."
+           if "estimator" in config else "")
         + (f" Workspace (derived from the demos, world frame, m): lo {_xyz(config['workspace']['lo'])}, "
            f"hi {_xyz(config['workspace']['hi'])}." if "workspace" in config else "")
         + (_fallbacks(records) if config.get("estimator") == "learned" else "")

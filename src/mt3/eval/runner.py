@@ -29,7 +29,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from mt3.api import (DEFAULT_ENCODER, DEFAULT_ESTIMATOR, DEFAULT_RECOGNIZER, DEFAULT_SEGMENTER, ENCODER_CHOICES,
+from mt3.api import (CAMERA_CHECK_CHOICES, DEFAULT_CAMERA_CHECK, DEFAULT_ENCODER, DEFAULT_ESTIMATOR,
+                     DEFAULT_RECOGNIZER, DEFAULT_SEGMENTER, ENCODER_CHOICES,
                      ESTIMATOR_CHOICES, RECOGNIZER_CHOICES, SEGMENTER_CHOICES, default_components, derived_workspace,
                      embed_store)
 from mt3.config import plain_fields
@@ -75,6 +76,7 @@ class BenchConfig:
     estimator: str = DEFAULT_ESTIMATOR  # pose estimator of MT3 and Ret-BC (mt3.api.ESTIMATOR_CHOICES)
     segmenter: str = DEFAULT_SEGMENTER  # of every method, demos included (mt3.api.SEGMENTER_CHOICES)
     recognizer: str = DEFAULT_RECOGNIZER  # shape check of every retrieving method (mt3.api.RECOGNIZER_CHOICES)
+    camera_check: str = DEFAULT_CAMERA_CHECK  # camera drift check of every retrieving method (CAMERA_CHECK_CHOICES)
     planning_scene: str = "observed"  # what rollouts plan around (mt3.sim.observed_scene.PLANNING_SCENES)
     world_shift: tuple[float, float, float, float] | None = None  # (x, y, z m, yaw deg): see mt3.eval.frames
     workers: int = 1  # parallel jobs: 1 runs in process, more on a local Ray instance (mt3.eval.parallel)
@@ -112,6 +114,7 @@ class BenchConfig:
 
         for key, choices in (("encoder", ENCODER_CHOICES), ("estimator", ESTIMATOR_CHOICES),
                              ("segmenter", SEGMENTER_CHOICES), ("recognizer", RECOGNIZER_CHOICES),
+                             ("camera_check", CAMERA_CHECK_CHOICES),
                              ("planning_scene", PLANNING_SCENES)):
             if getattr(self, key) not in choices:
                 raise ConfigError(f"BenchConfig.{key}={getattr(self, key)!r}; choose one of {', '.join(choices)}")
@@ -513,12 +516,13 @@ class _Evaluator:
         from mt3.policies.registry import make_policy
 
         self.store = DemoStore(store_dir, create=False)
-        parts = default_components(config.encoder, config.estimator, config.segmenter, recognizer=config.recognizer)
+        parts = default_components(config.encoder, config.estimator, config.segmenter, recognizer=config.recognizer,
+                                   camera_check=config.camera_check)
         self.faulty = FaultySegmenter(parts["segmenter"])
         self.audit = SegmentationAudit(self.faulty)
         self.workspace = derived_workspace(self.store)
         perception = default_components(config.encoder, parts["estimator"], self.audit, self.workspace,
-                                        parts["recognizer"] or "none")
+                                        parts["recognizer"] or "none", parts["camera_check"] or "none")
         self.policy = make_policy(method, self.store, checkpoint=checkpoint, **perception)
 
     def setup(self, config: BenchConfig, fault: str | None, rerun_path: str | None = None) -> EpisodeSetup:

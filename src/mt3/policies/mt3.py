@@ -9,8 +9,8 @@ from mt3.retrieval.hierarchical import HierarchicalRetriever
 
 
 def make_mt3_policy(store: Any, *, checkpoint: Any = None, encoder: Any = None, estimator: Any = None,
-                    segmenter: Any = None, recognizer: Any = None, k: int = 5, control_hz: float | None = None,
-                    verify_top: int = 3, **matcher_options: Any) -> PhasedPolicy:
+                    segmenter: Any = None, recognizer: Any = None, camera_check: Any = None, k: int = 5,
+                    control_hz: float | None = None, verify_top: int = 3, **matcher_options: Any) -> PhasedPolicy:
     """The MT3 policy over `store` with the given components (`mt3.api.default_components` chooses
     defaults; the policy layer does not).
 
@@ -18,6 +18,7 @@ def make_mt3_policy(store: Any, *, checkpoint: Any = None, encoder: Any = None, 
     k: top-k kept in the Plan. control_hz: robot control rate for the replay (None: the demo's rate).
     verify_top: demos of the top-k tried in turn when the pose estimator refuses one (1 = the paper's MT3).
     recognizer: the shape check of the segmented object (`RetrievalStep`; None: none).
+    camera_check: the camera drift check against the retrieved demo's scene (`RetrievalStep`; None: none).
     matcher_options: SkillMatcher options (threshold, margin, embedder).
     """
     del checkpoint
@@ -26,5 +27,5 @@ def make_mt3_policy(store: Any, *, checkpoint: Any = None, encoder: Any = None, 
     retriever = HierarchicalRetriever(store, encoder, **matcher_options)
     alignment = RetrievalAlignment(store, segmenter=segmenter, encoder=encoder, estimator=estimator,
                                    retriever=retriever, k=k, demos=demos, verify_top=verify_top,
-                                   recognizer=recognizer)
+                                   recognizer=recognizer, camera_check=camera_check)
     return PhasedPolicy("mt3", alignment, ReplayInteraction(store, demos=demos, control_hz=control_hz), closed_loop=False)

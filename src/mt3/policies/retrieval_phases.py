@@ -1,8 +1,9 @@
 """The retrieval-based phases (paper, Methods "Retrieval-based alignment and interaction").
 
 `RetrievalStep` runs once per episode: language -> micro skill -> target noun -> segmentation ->
-live object cloud (world frame) -> geometry embedding -> best demo of that skill -> shape check of the
-live object against that demo's (when a recognizer is given).
+live object cloud (world frame) -> geometry embedding -> best demo of that skill -> camera drift check
+of the live scene against that demo's first frame, which corrects the live cloud (when a camera check is
+given) -> shape check of the live object against that demo's (when a recognizer is given).
 `RetrievalAlignment` then estimates `T_delta` (demo object -> live object) and moves the demo's first
 EE pose with it; the robot reaches that pose by motion planning (`Action(mode="plan")`).
 `ReplayInteraction` replays the demo's EE-frame motion open loop from the pose actually reached,
@@ -17,6 +18,7 @@ import numpy as np
 
 from mt3.data.demo import Demo
 from mt3.errors import ConfigError, InvalidTransform, RegistrationFailed, RetrievalFailed
+from mt3.geometry import se3
 from mt3.policies.base import Action, OpenLoopMotion, Plan
 from mt3.policies.transfer import (ee_frame_deltas, replay_targets, resample_trajectory, transfer_alignment,
                                    transfer_trajectory)
@@ -59,16 +61,19 @@ class RetrievalStep:
     segmenter: `segment(observation, object_name) -> (H, W) bool`. encoder: a GeometryEncoder.
     recognizer: `check(points_live, points_demo, noun, demo_key) -> Recognition` that raises
     ObjectNotRecognized for a live object unlike the retrieved demo's (`mt3.perception.recognition
-    .ShapeRecognizer`; None: no check).
+    .ShapeRecognizer`; None: no check). camera_check: `check(observation, demo, demo_key) -> Drift`
+    whose `correction` (4, 4) is applied to the live cloud, or CameraMoved (`mt3.perception.camera_drift
+    .CameraDriftCheck`; None: the calibration is trusted).
     voxel_size: metres, the live cloud's downsampling (match the store's). k: top-k kept for diagnostics.
     """
 
     def __init__(self, store: Any, *, segmenter: Any, encoder: Any, retriever: HierarchicalRetriever | None = None,
-                 k: int = 5, voxel_size: float | None = None, demos: DemoCache | None = None, recognizer: Any = None):
+                 k: int = 5, voxel_size: float | None = None, demos: DemoCache | None = None, recognizer: Any = None,
+                 camera_check: Any = None):
         self.store = store
         self.segmenter = segmenter
         self.encoder = encoder
-        self.recognizer = recognizer
+        self.recognizer, self.camera_check = recognizer, camera_check
         self.retriever = retriever or HierarchicalRetriever(store, encoder)
         self.k = int(k)
         self.voxel_size = float(voxel_size if voxel_size is not None else getattr(store, "voxel_size", 0.005))
@@ -103,6 +108,14 @@ class RetrievalStep:
         demo = self.demos.get(plan.demo_id)
         timings["retrieve"] = time.perf_counter() - t
 
+        if self.camera_check is not None:
+            t = time.perf_counter()
+            drift = self.camera_check.check(observation, demo, demo_key=plan.demo_id)
+            if drift.applied:
+                points_live = se3.apply(drift.correction, points_live).astype(points_live.dtype)
+                plan.points_live_world = points_live
+            plan.extras["camera_drift"] = drift.to_json()
+            timings["camera"] = time.perf_counter() - t
         if self.recognizer is not None:
             t = time.perf_counter()
             recognition = self.recognizer.check(points_live, self.demos.points(plan.demo_id), plan.object_name,
@@ -121,16 +134,18 @@ class RetrievalAlignment:
     position (the gripper tip). verify_top: when the estimator refuses the best-ranked demo
     (RegistrationFailed), the next ones of the top-k are tried, up to `verify_top` in all; the
     paper's MT3 uses only the best (verify_top=1). If every candidate is refused, the best-ranked
-    refusal propagates from `reset`, before any motion. recognizer: see `RetrievalStep`.
+    refusal propagates from `reset`, before any motion. recognizer, camera_check: see `RetrievalStep`.
     """
 
     def __init__(self, store: Any, *, segmenter: Any, encoder: Any, estimator: Any,
                  retriever: HierarchicalRetriever | None = None, k: int = 5, voxel_size: float | None = None,
-                 demos: DemoCache | None = None, verify_top: int = 3, recognizer: Any = None):
+                 demos: DemoCache | None = None, verify_top: int = 3, recognizer: Any = None,
+                 camera_check: Any = None):
         if verify_top < 1:
             raise ConfigError(f"verify_top must be >= 1, got {verify_top}")
         self.retrieval = RetrievalStep(store, segmenter=segmenter, encoder=encoder, retriever=retriever,
-                                       k=max(k, verify_top), voxel_size=voxel_size, demos=demos, recognizer=recognizer)
+                                       k=max(k, verify_top), voxel_size=voxel_size, demos=demos, recognizer=recognizer,
+                                       camera_check=camera_check)
         self.estimator = estimator
         self.verify_top = int(verify_top)
         self._target: Action | None = None

@@ -295,10 +295,11 @@ def _phases(method: str, checkpoint: Any, segmenter: Any, embedder: Any, rollout
 
 
 def make_mtact(store: Any, *, checkpoint: Any = None, segmenter: Any = None, embedder: Any = None,
-               encoder: Any = None, estimator: Any = None, recognizer: Any = None, rollout: Any = None,
+               encoder: Any = None, estimator: Any = None, recognizer: Any = None, camera_check: Any = None,
+               rollout: Any = None,
                device: str = "cpu") -> BCPolicy:
     """MT-ACT+: one BC policy over whole trajectories (alignment + interaction). `store`, `encoder`,
-    `estimator` and `recognizer` are unused (BC keeps no demos and retrieves nothing); accepted for the
+    `estimator`, `recognizer` and `camera_check` are unused (BC keeps no demos and retrieves nothing); accepted for the
     shared factory signature."""
     require_components(segmenter=segmenter)
     phases, closed = _phases("mtact", checkpoint, segmenter, embedder, rollout, device)
@@ -306,17 +307,19 @@ def make_mtact(store: Any, *, checkpoint: Any = None, segmenter: Any = None, emb
 
 
 def make_bc_bc(store: Any, *, checkpoint: Any = None, segmenter: Any = None, embedder: Any = None,
-               encoder: Any = None, estimator: Any = None, recognizer: Any = None, rollout: Any = None,
+               encoder: Any = None, estimator: Any = None, recognizer: Any = None, camera_check: Any = None,
+               rollout: Any = None,
                device: str = "cpu") -> PhasedPolicy:
-    """BC-BC: BC alignment then BC interaction (two separately trained policies); `encoder`, `estimator`
-    and `recognizer` are unused (nothing is retrieved)."""
+    """BC-BC: BC alignment then BC interaction (two separately trained policies); `encoder`, `estimator`,
+    `recognizer` and `camera_check` are unused (nothing is retrieved)."""
     require_components(segmenter=segmenter)
     phases, closed = _phases("bc-bc", checkpoint, segmenter, embedder, rollout, device)
     return PhasedPolicy("bc-bc", phases["alignment"], phases["interaction"], closed_loop=closed)
 
 
 def make_bc_ret(store: Any, *, checkpoint: Any = None, segmenter: Any = None, encoder: Any = None,
-                estimator: Any = None, recognizer: Any = None, embedder: Any = None, rollout: Any = None,
+                estimator: Any = None, recognizer: Any = None, camera_check: Any = None, embedder: Any = None,
+                rollout: Any = None,
                 device: str = "cpu", k: int = 5, **matcher_options: Any) -> PhasedPolicy:
     """BC-Ret: BC alignment, then the retrieved demo's interaction replayed from the pose reached
     (retrieval runs when the interaction starts, from the episode's object cloud; `estimator` unused)."""
@@ -327,13 +330,14 @@ def make_bc_ret(store: Any, *, checkpoint: Any = None, segmenter: Any = None, en
     phases, closed = _phases("bc-ret", checkpoint, segmenter, embedder, rollout, device)
     retriever = HierarchicalRetriever(store, encoder, **matcher_options)
     retrieval = RetrievalStep(store, segmenter=segmenter, encoder=encoder, retriever=retriever, k=k,
-                              recognizer=recognizer)
+                              recognizer=recognizer, camera_check=camera_check)
     return PhasedPolicy("bc-ret", phases["alignment"], ReplayInteraction(store, retrieval=retrieval),
                         closed_loop=closed)
 
 
 def make_ret_bc(store: Any, *, checkpoint: Any = None, segmenter: Any = None, encoder: Any = None,
-                estimator: Any = None, recognizer: Any = None, embedder: Any = None, rollout: Any = None,
+                estimator: Any = None, recognizer: Any = None, camera_check: Any = None, embedder: Any = None,
+                rollout: Any = None,
                 device: str = "cpu", k: int = 5, **matcher_options: Any) -> PhasedPolicy:
     """Ret-BC: retrieval + pose estimation + motion planning to the alignment pose, then BC interaction."""
     from mt3.policies.retrieval_phases import RetrievalAlignment
@@ -343,5 +347,5 @@ def make_ret_bc(store: Any, *, checkpoint: Any = None, segmenter: Any = None, en
     phases, closed = _phases("ret-bc", checkpoint, segmenter, embedder, rollout, device)
     retriever = HierarchicalRetriever(store, encoder, **matcher_options)
     alignment = RetrievalAlignment(store, segmenter=segmenter, encoder=encoder, estimator=estimator,
-                                   retriever=retriever, k=k, recognizer=recognizer)
+                                   retriever=retriever, k=k, recognizer=recognizer, camera_check=camera_check)
     return PhasedPolicy("ret-bc", alignment, phases["interaction"], closed_loop=closed)

@@ -1,0 +1,109 @@
+"""Camera drift: has the head camera moved since the demos were recorded?
+
+MT3 reads object poses through the head camera's extrinsics (`Observation.T_world_cam`). A camera
+bumped by 1 cm and 1 degree after calibration moves every live object by about 2 cm in the world
+frame, and the transferred trajectory with it. Each stored demo holds the first depth frame of its
+scene, taken with the camera as calibrated; the static part of that scene (the table top and its
+edges, the robot at its home pose, the floor) has not moved since. `CameraDriftCheck.check`
+registers the live depth cloud to the retrieved demo's (Open3D point-to-plane ICP with a Tukey
+loss, coarse to fine, from no motion; the objects and distractors, which differ between the two
+scenes, are its outliers) and returns the world-frame correction C (4, 4) that brings the live
+scene onto the demo's: C @ T_world_cam is the camera pose that the static scene agrees with, and
+C applied to a live world-frame cloud corrects it.
+
+- A correction larger than `max_translation` / `max_rotation_deg` is not a small drift: the
+  camera (or the workcell) has moved and the check raises `CameraMoved` before any motion.
+- Too few points agreeing after the fit (`min_fitness`) means the two scenes cannot be compared
+  (another workcell, a camera looking elsewhere); the check then corrects nothing and says so
+  (`applied` False), so the calibration is trusted as before.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mt3.errors import CameraMoved, ConfigError
+from mt3.geometry import se3, so3
+from mt3.geometry.pointcloud import depth_to_points_world
+from mt3.robot.protocol import Observation
+
+
+@dataclass
+class Drift:
+    """One check: the correction C (4, 4) world frame (identity when not applied), its translation (m)
+    and rotation (deg), the share of live points that agree with the demo's scene after the fit, and
+    whether C was applied."""
+
+    correction: np.ndarray
+    translation_m: float
+    rotation_deg: float
+    fitness: float
+    applied: bool
+
+    def to_json(self) -> dict[str, Any]:
+        return {"translation_m": self.translation_m, "rotation_deg": self.rotation_deg, "fitness": self.fitness,
+                "applied": self.applied}
+
+
+class CameraDriftCheck:
+    """`check(observation, demo, demo_key)` -> Drift, or CameraMoved before any motion.
+
+    voxel_size: m, both clouds are downsampled to it. max_translation (m), max_rotation_deg: the
+    largest correction applied. min_fitness: the share of live points within the final ICP distance
+    needed to trust the fit. The demo's cloud (with normals) is cached by `demo_key`.
+    """
+
+    name = "demo"
+
+    def __init__(self, voxel_size: float = 0.02, max_translation: float = 0.03, max_rotation_deg: float = 3.0,
+                 min_fitness: float = 0.5, distances: tuple[float, ...] = (0.05, 0.025, 0.012)):
+        if not (voxel_size > 0 and max_translation > 0 and max_rotation_deg > 0 and 0 < min_fitness <= 1
+                and distances and all(d > 0 for d in distances)):
+            raise ConfigError(f"CameraDriftCheck needs positive sizes and min_fitness in (0, 1], got voxel_size="
+                              f"{voxel_size}, max_translation={max_translation}, max_rotation_deg="
+                              f"{max_rotation_deg}, min_fitness={min_fitness}, distances={distances}")
+        self.voxel_size, self.max_translation = float(voxel_size), float(max_translation)
+        self.max_rotation_deg, self.min_fitness = float(max_rotation_deg), float(min_fitness)
+        self.distances = tuple(float(d) for d in distances)
+        self._references: dict[str, Any] = {}
+
+    def _cloud(self, depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, normals: bool) -> Any:
+        import open3d as o3d
+
+        points = depth_to_points_world(depth, K, T_world_cam).astype(np.float64)
+        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points)).voxel_down_sample(self.voxel_size)
+        if normals:
+            cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2 * self.voxel_size, max_nn=30))
+        return cloud
+
+    def check(self, observation: Observation, demo: Any, demo_key: str | None = None) -> Drift:
+        """The live scene of `observation` against the first depth frame of `demo` (a Demo)."""
+        import open3d as o3d
+
+        reference = self._references.get(demo_key) if demo_key is not None else None
+        if reference is None:
+            reference = self._cloud(demo.depth, demo.K, demo.T_world_cam, normals=True)
+            if demo_key is not None:
+                self._references[demo_key] = reference
+        live = self._cloud(observation.depth, observation.K, observation.T_world_cam, normals=False)
+        reg = o3d.pipelines.registration
+        C, fitness = np.eye(4), 0.0
+        if len(live.points) >= 100 and len(reference.points) >= 100:
+            for d in self.distances:
+                result = reg.registration_icp(live, reference, d, C,
+                                              reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=d)),
+                                              reg.ICPConvergenceCriteria(max_iteration=30))
+                C, fitness = np.asarray(result.transformation), float(result.fitness)
+        translation = float(np.linalg.norm(C[:3, 3]))
+        rotation = float(np.rad2deg(np.linalg.norm(so3.log(C[:3, :3]))))
+        if fitness < self.min_fitness:
+            return Drift(np.eye(4), translation, rotation, fitness, applied=False)
+        if translation > self.max_translation or rotation > self.max_rotation_deg:
+            raise CameraMoved(
+                f"the head camera's view disagrees with the demo's by {100 * translation:.1f} cm and {rotation:.1f} "
+                f"deg (a correction above {100 * self.max_translation:.1f} cm / {self.max_rotation_deg} deg is not "
+                f"applied; {100 * fitness:.0f}% of the scene agrees after the fit): the camera has moved since the "
+                "demos were recorded. Recalibrate it (T_world_cam). Not moving the robot", fitness=fitness)
+        return Drift(se3.make(C[:3, :3], C[:3, 3]), translation, rotation, fitness, applied=True)
