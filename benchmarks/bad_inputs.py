@@ -64,6 +64,10 @@ def data_rows(tmp: Path) -> list[Row]:
     def plan(**changes: Any) -> Callable[[], Any]:
         return lambda: mt3.plan(Observation(**_observation(good, **changes)), "pick up the mug")
 
+    checked = MT3(mt3.store, camera_check="demo")
+    moved = good.T_world_cam.copy()
+    moved[:3, 3] += (0.05, 0.0, 0.0)
+
     def accepted_nan() -> str:
         obs = Observation(**_observation(good, depth=nan_depth))
         mt3.plan(obs, "pick up the mug")
@@ -92,6 +96,8 @@ def data_rows(tmp: Path) -> list[Row]:
         ("Observation: depth of another size than RGB", outcome(lambda: Observation(**_observation(good, depth=good.depth[:-1])))),
         ("plan: the target's mask is empty", outcome(plan(masks={"mug": np.zeros_like(good.mask)}))),
         ("plan: no mask for the target", outcome(plan(masks={}))),
+        ("plan (camera_check='demo'): the camera moved 5 cm since the demos",
+         outcome(lambda: checked.plan(Observation(**_observation(good, T_world_cam=moved)), "pick up the mug"))),
         ("plan: unknown command", outcome(lambda: mt3.plan(Observation(**_observation(good)), "juggle the chainsaws"))),
         ("plan: empty command", outcome(lambda: mt3.plan(Observation(**_observation(good)), "   "))),
         ("plan: a 100,000-character command", outcome(lambda: mt3.plan(Observation(**_observation(good)), "mug " * 25_000))),

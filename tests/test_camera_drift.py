@@ -43,7 +43,7 @@ def test_a_small_drift_is_found_and_corrects_the_world_points() -> None:
     truth = np.array([0.62, 0.0, 0.02])
     M = wrong.T_world_cam @ np.linalg.inv(live.T_world_cam)   # true world -> reported world
     drift = CameraDriftCheck().check(wrong, demo)
-    assert drift.applied and drift.fitness > 0.5
+    assert drift.fitness > 0.5
     before = np.linalg.norm(se3.apply(M, truth[None])[0] - truth)
     after = np.linalg.norm(se3.apply(drift.correction @ M, truth[None])[0] - truth)
     assert before > 0.01 and after < 0.3 * before, (before, after)
@@ -58,11 +58,12 @@ def test_a_large_move_is_refused() -> None:
         CameraDriftCheck(max_translation=0.02).check(moved, demo)
 
 
-def test_an_unrelated_scene_is_not_corrected() -> None:
+def test_a_scene_that_does_not_match_is_refused() -> None:
     demo = make_demo("pick up box", "box", BOX, T_DEMO, distractors=STATIC)
     far = se3.make_4dof(3.0, 2.5, 0.0, 0.0) @ T_DEMO   # another workcell: nothing within reach of the demo's scene
     elsewhere = make_observation({"box": (BOX, far)}, camera=Camera(eye=(2.5, 2.5, 0.75), target=(3.0, 2.5, 0.0)))
-    assert not CameraDriftCheck().check(elsewhere, demo).applied
+    with pytest.raises(CameraMoved, match="not their workcell"):
+        CameraDriftCheck().check(elsewhere, demo)
 
 
 def test_bad_settings_are_config_errors() -> None:
@@ -81,7 +82,7 @@ def test_mt3_moves_its_live_cloud_by_the_correction(tmp_path) -> None:
     truth = make_mt3_policy(store, **components(recognizer="none", estimator="registration")).reset(live, "pick up box")
     fixed = make_mt3_policy(store, **components(recognizer="none", estimator="registration", camera_check=CameraDriftCheck())).reset(
         wrong, "pick up box")
-    assert fixed.extras["camera_drift"]["applied"] and "camera" in fixed.timings
+    assert fixed.extras["camera_drift"]["fitness"] > 0.5 and "camera" in fixed.timings
     centre = lambda points: points.mean(0)  # noqa: E731
     off = centre(object_points_world(wrong, wrong.masks["box"])) - centre(truth.points_live_world)
     left = centre(fixed.points_live_world) - centre(truth.points_live_world)

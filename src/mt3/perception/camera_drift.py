@@ -13,9 +13,10 @@ C applied to a live world-frame cloud corrects it.
 
 - A correction larger than `max_translation` / `max_rotation_deg` is not a small drift: the
   camera (or the workcell) has moved and the check raises `CameraMoved` before any motion.
-- Too few points agreeing after the fit (`min_fitness`) means the two scenes cannot be compared
-  (another workcell, a camera looking elsewhere); the check then corrects nothing and says so
-  (`applied` False), so the calibration is trusted as before.
+- Too few points agreeing after the fit (`min_fitness`) means the two scenes do not match: the
+  camera has moved further than the fit reaches, or looks at another workcell than the demos'. The
+  check cannot vouch for the calibration and raises `CameraMoved` too (use it only with demos
+  recorded in this workcell, by this camera).
 """
 from __future__ import annotations
 
@@ -32,50 +33,60 @@ from mt3.robot.protocol import Observation
 
 @dataclass
 class Drift:
-    """One check: the correction C (4, 4) world frame (identity when not applied), its translation (m)
-    and rotation (deg), the share of live points that agree with the demo's scene after the fit, and
-    whether C was applied."""
+    """One check: the correction C (4, 4) world frame, its translation (m) and rotation (deg), and the
+    share of live points that agree with the demo's scene after the fit."""
 
     correction: np.ndarray
     translation_m: float
     rotation_deg: float
     fitness: float
-    applied: bool
 
     def to_json(self) -> dict[str, Any]:
-        return {"translation_m": self.translation_m, "rotation_deg": self.rotation_deg, "fitness": self.fitness,
-                "applied": self.applied}
+        return {"translation_m": self.translation_m, "rotation_deg": self.rotation_deg, "fitness": self.fitness}
 
 
 class CameraDriftCheck:
     """`check(observation, demo, demo_key)` -> Drift, or CameraMoved before any motion.
 
-    voxel_size: m, both clouds are downsampled to it. max_translation (m), max_rotation_deg: the
-    largest correction applied. min_fitness: the share of live points within the final ICP distance
-    needed to trust the fit. The demo's cloud (with normals) is cached by `demo_key`.
+    stride: every stride-th pixel of each depth image is used; voxel_size (m): both clouds are then
+    downsampled to it, and the live one thinned to max_points. distances (m): the ICP's coarse-to-fine
+    correspondence distances, `iterations` each. max_translation (m), max_rotation_deg: the largest
+    correction applied. min_fitness: the share of live points within the final ICP distance needed to
+    trust the fit. The demo's cloud (with normals) is cached by `demo_key`.
     """
 
     name = "demo"
 
     def __init__(self, voxel_size: float = 0.02, max_translation: float = 0.03, max_rotation_deg: float = 3.0,
-                 min_fitness: float = 0.5, distances: tuple[float, ...] = (0.05, 0.025, 0.012)):
+                 min_fitness: float = 0.5, distances: tuple[float, ...] = (0.05, 0.025, 0.012), stride: int = 2,
+                 max_points: int = 3000, iterations: int = 15):
         if not (voxel_size > 0 and max_translation > 0 and max_rotation_deg > 0 and 0 < min_fitness <= 1
-                and distances and all(d > 0 for d in distances)):
+                and distances and all(d > 0 for d in distances) and stride >= 1 and max_points >= 100
+                and iterations >= 1):
             raise ConfigError(f"CameraDriftCheck needs positive sizes and min_fitness in (0, 1], got voxel_size="
                               f"{voxel_size}, max_translation={max_translation}, max_rotation_deg="
-                              f"{max_rotation_deg}, min_fitness={min_fitness}, distances={distances}")
+                              f"{max_rotation_deg}, min_fitness={min_fitness}, distances={distances}, stride={stride}, "
+                              f"max_points={max_points}, iterations={iterations}")
         self.voxel_size, self.max_translation = float(voxel_size), float(max_translation)
         self.max_rotation_deg, self.min_fitness = float(max_rotation_deg), float(min_fitness)
         self.distances = tuple(float(d) for d in distances)
+        self.stride, self.max_points, self.iterations = int(stride), int(max_points), int(iterations)
         self._references: dict[str, Any] = {}
 
     def _cloud(self, depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, normals: bool) -> Any:
+        """Every `stride`-th pixel's point (world frame), voxelised; the live cloud then thinned to
+        `max_points` (a fixed stream), the demo's given normals."""
         import open3d as o3d
 
-        points = depth_to_points_world(depth, K, T_world_cam).astype(np.float64)
+        s = self.stride
+        K_sub = np.diag([1.0 / s, 1.0 / s, 1.0]) @ K   # pixel (s u, s v) of the image is (u, v) of the subsample
+        points = depth_to_points_world(np.ascontiguousarray(depth[::s, ::s]), K_sub, T_world_cam).astype(np.float64)
         cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points)).voxel_down_sample(self.voxel_size)
         if normals:
             cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2 * self.voxel_size, max_nn=30))
+        elif len(cloud.points) > self.max_points:
+            keep = np.random.default_rng(0).choice(len(cloud.points), self.max_points, replace=False)
+            cloud = cloud.select_by_index(np.sort(keep).tolist())
         return cloud
 
     def check(self, observation: Observation, demo: Any, demo_key: str | None = None) -> Drift:
@@ -94,16 +105,20 @@ class CameraDriftCheck:
             for d in self.distances:
                 result = reg.registration_icp(live, reference, d, C,
                                               reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=d)),
-                                              reg.ICPConvergenceCriteria(max_iteration=30))
+                                              reg.ICPConvergenceCriteria(max_iteration=self.iterations))
                 C, fitness = np.asarray(result.transformation), float(result.fitness)
         translation = float(np.linalg.norm(C[:3, 3]))
         rotation = float(np.rad2deg(np.linalg.norm(so3.log(C[:3, :3]))))
         if fitness < self.min_fitness:
-            return Drift(np.eye(4), translation, rotation, fitness, applied=False)
+            raise CameraMoved(
+                f"only {100 * fitness:.0f}% of the head camera's view matches the demo's scene after the fit (min "
+                f"{100 * self.min_fitness:.0f}%): the camera has moved since the demos were recorded, or this is not "
+                "their workcell. Recalibrate the camera (T_world_cam), or pass camera_check='none' for demos from "
+                "elsewhere. Not moving the robot", fitness=fitness)
         if translation > self.max_translation or rotation > self.max_rotation_deg:
             raise CameraMoved(
                 f"the head camera's view disagrees with the demo's by {100 * translation:.1f} cm and {rotation:.1f} "
                 f"deg (a correction above {100 * self.max_translation:.1f} cm / {self.max_rotation_deg} deg is not "
                 f"applied; {100 * fitness:.0f}% of the scene agrees after the fit): the camera has moved since the "
                 "demos were recorded. Recalibrate it (T_world_cam). Not moving the robot", fitness=fitness)
-        return Drift(se3.make(C[:3, :3], C[:3, 3]), translation, rotation, fitness, applied=True)
+        return Drift(se3.make(C[:3, :3], C[:3, 3]), translation, rotation, fitness)
