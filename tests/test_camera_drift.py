@@ -43,7 +43,7 @@ def test_a_small_drift_is_found_and_corrects_the_world_points() -> None:
     truth = np.array([0.62, 0.0, 0.02])
     M = wrong.T_world_cam @ np.linalg.inv(live.T_world_cam)   # true world -> reported world
     drift = CameraDriftCheck().check(wrong, demo)
-    assert drift.fitness > 0.5
+    assert drift.applied and drift.fitness > 0.5
     before = np.linalg.norm(se3.apply(M, truth[None])[0] - truth)
     after = np.linalg.norm(se3.apply(drift.correction @ M, truth[None])[0] - truth)
     assert before > 0.01 and after < 0.3 * before, (before, after)
@@ -66,6 +66,25 @@ def test_a_scene_that_does_not_match_is_refused() -> None:
         CameraDriftCheck().check(elsewhere, demo)
 
 
+def test_a_bare_table_cannot_fix_the_camera_so_nothing_is_corrected() -> None:
+    """Only the table and the (moved) target: a fit could slide along the table, so none is applied."""
+    demo = make_demo("pick up box", "box", BOX, T_DEMO)
+    live = make_observation({"box": (BOX, se3.make_4dof(0.03, 0.02, 0.0, 0.3) @ T_DEMO)})
+    wrong, _ = bumped(live, 0.01, 1.0)
+    drift = CameraDriftCheck().check(wrong, demo, live_mask=wrong.masks["box"])
+    assert not drift.applied and drift.observability < 0.02
+    np.testing.assert_array_equal(drift.correction, np.eye(4))
+    rich = CameraDriftCheck().check(scene(T_DEMO), make_demo("pick up box", "box", BOX, T_DEMO, distractors=STATIC))
+    assert rich.applied and rich.observability > 0.02
+
+
+def test_the_target_left_out_its_own_motion_is_not_read_as_the_camera_s() -> None:
+    demo = make_demo("pick up box", "box", BOX, T_DEMO, distractors=STATIC)
+    live = scene(se3.make_4dof(0.03, 0.02, 0.0, 0.3) @ T_DEMO)   # the camera as calibrated, the box moved
+    drift = CameraDriftCheck().check(live, demo, live_mask=live.masks["box"])
+    assert drift.applied and drift.translation_m < 0.001 and drift.rotation_deg < 0.1
+
+
 def test_bad_settings_are_config_errors() -> None:
     with pytest.raises(ConfigError):
         CameraDriftCheck(voxel_size=0)
@@ -82,7 +101,7 @@ def test_mt3_moves_its_live_cloud_by_the_correction(tmp_path) -> None:
     truth = make_mt3_policy(store, **components(recognizer="none", estimator="registration")).reset(live, "pick up box")
     fixed = make_mt3_policy(store, **components(recognizer="none", estimator="registration", camera_check=CameraDriftCheck())).reset(
         wrong, "pick up box")
-    assert fixed.extras["camera_drift"]["fitness"] > 0.5 and "camera" in fixed.timings
+    assert fixed.extras["camera_drift"]["applied"] and "camera" in fixed.timings
     centre = lambda points: points.mean(0)  # noqa: E731
     off = centre(object_points_world(wrong, wrong.masks["box"])) - centre(truth.points_live_world)
     left = centre(fixed.points_live_world) - centre(truth.points_live_world)

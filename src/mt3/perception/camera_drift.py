@@ -13,6 +13,10 @@ C applied to a live world-frame cloud corrects it.
 
 - A correction larger than `max_translation` / `max_rotation_deg` is not a small drift: the
   camera (or the workcell) has moved and the check raises `CameraMoved` before any motion.
+- The target object is left out of both clouds (its live mask and the demo's), so its own motion
+  is not read as the camera's. A scene that fixes the camera in fewer than 6 DoF (a bare table
+  fixes only its height and tilt) is not corrected at all (`observability`, `applied` False):
+  the calibration is then trusted as without the check.
 - Too few points agreeing after the fit (`min_fitness`) means the two scenes do not match: the
   camera has moved further than the fit reaches, or looks at another workcell than the demos'. The
   check cannot vouch for the calibration and raises `CameraMoved` too (use it only with demos
@@ -33,16 +37,20 @@ from mt3.robot.protocol import Observation
 
 @dataclass
 class Drift:
-    """One check: the correction C (4, 4) world frame, its translation (m) and rotation (deg), and the
-    share of live points that agree with the demo's scene after the fit."""
+    """One check: the correction C (4, 4) world frame (identity when not applied), the fit's translation
+    (m) and rotation (deg), the share of live points that agree with the demo's scene after it, its
+    `observability`, and whether C was applied (not when the scene fixes the camera too poorly)."""
 
     correction: np.ndarray
     translation_m: float
     rotation_deg: float
     fitness: float
+    observability: float
+    applied: bool
 
     def to_json(self) -> dict[str, Any]:
-        return {"translation_m": self.translation_m, "rotation_deg": self.rotation_deg, "fitness": self.fitness}
+        return {"translation_m": self.translation_m, "rotation_deg": self.rotation_deg, "fitness": self.fitness,
+                "observability": self.observability, "applied": self.applied}
 
 
 class CameraDriftCheck:
@@ -52,33 +60,38 @@ class CameraDriftCheck:
     downsampled to it, and the live one thinned to max_points. distances (m): the ICP's coarse-to-fine
     correspondence distances, `iterations` each. max_translation (m), max_rotation_deg: the largest
     correction applied. min_fitness: the share of live points within the final ICP distance needed to
-    trust the fit. The demo's cloud (with normals) is cached by `demo_key`.
+    trust the fit. min_observability: the least `observability` for which the correction is applied.
+    The demo's cloud (with normals) is cached by `demo_key`.
     """
 
     name = "demo"
 
     def __init__(self, voxel_size: float = 0.02, max_translation: float = 0.03, max_rotation_deg: float = 3.0,
                  min_fitness: float = 0.5, distances: tuple[float, ...] = (0.05, 0.025, 0.012), stride: int = 2,
-                 max_points: int = 3000, iterations: int = 15):
+                 max_points: int = 3000, iterations: int = 15, min_observability: float = 0.02):
         if not (voxel_size > 0 and max_translation > 0 and max_rotation_deg > 0 and 0 < min_fitness <= 1
                 and distances and all(d > 0 for d in distances) and stride >= 1 and max_points >= 100
-                and iterations >= 1):
+                and iterations >= 1 and 0 <= min_observability < 1):
             raise ConfigError(f"CameraDriftCheck needs positive sizes and min_fitness in (0, 1], got voxel_size="
                               f"{voxel_size}, max_translation={max_translation}, max_rotation_deg="
                               f"{max_rotation_deg}, min_fitness={min_fitness}, distances={distances}, stride={stride}, "
-                              f"max_points={max_points}, iterations={iterations}")
+                              f"max_points={max_points}, iterations={iterations}, "
+                              f"min_observability={min_observability}")
         self.voxel_size, self.max_translation = float(voxel_size), float(max_translation)
         self.max_rotation_deg, self.min_fitness = float(max_rotation_deg), float(min_fitness)
         self.distances = tuple(float(d) for d in distances)
         self.stride, self.max_points, self.iterations = int(stride), int(max_points), int(iterations)
+        self.min_observability = float(min_observability)
         self._references: dict[str, Any] = {}
 
-    def _cloud(self, depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, normals: bool) -> Any:
-        """Every `stride`-th pixel's point (world frame), voxelised; the live cloud then thinned to
-        `max_points` (a fixed stream), the demo's given normals."""
+    def _cloud(self, depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, exclude: np.ndarray | None,
+               normals: bool) -> Any:
+        """Every `stride`-th pixel's point (world frame) outside `exclude` (H, W) bool, voxelised; the live
+        cloud then thinned to `max_points` (a fixed stream), the demo's given normals."""
         import open3d as o3d
 
         s = self.stride
+        depth = np.where(exclude, 0.0, depth) if exclude is not None else depth
         K_sub = np.diag([1.0 / s, 1.0 / s, 1.0]) @ K   # pixel (s u, s v) of the image is (u, v) of the subsample
         points = depth_to_points_world(np.ascontiguousarray(depth[::s, ::s]), K_sub, T_world_cam).astype(np.float64)
         cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points)).voxel_down_sample(self.voxel_size)
@@ -89,24 +102,55 @@ class CameraDriftCheck:
             cloud = cloud.select_by_index(np.sort(keep).tolist())
         return cloud
 
-    def check(self, observation: Observation, demo: Any, demo_key: str | None = None) -> Drift:
-        """The live scene of `observation` against the first depth frame of `demo` (a Demo)."""
+    def _reference(self, demo: Any, demo_key: str | None) -> tuple[Any, Any]:
+        """The demo's scene cloud (its object left out, normals estimated) and a KD-tree of it, cached."""
+        from scipy.spatial import cKDTree
+
+        cached = self._references.get(demo_key) if demo_key is not None else None
+        if cached is None:
+            cloud = self._cloud(demo.depth, demo.K, demo.T_world_cam, demo.mask, normals=True)
+            cached = cloud, cKDTree(np.asarray(cloud.points))
+            if demo_key is not None:
+                self._references[demo_key] = cached
+        return cached
+
+    def observability(self, points: np.ndarray, reference: Any, tree: Any, distance: float) -> tuple[float, float]:
+        """(share of the scene's points (N, 3) matched within `distance` m, observability): how well the
+        matched points fix all 6 DoF of the camera, in [0, 1], the sqrt of the smallest over the largest
+        eigenvalue of the point-to-plane normal matrix (rotations scaled by the cloud's RMS radius). A bare
+        table fixes only 3 (height, tilt): about 0."""
+        dist, idx = tree.query(points, distance_upper_bound=distance)
+        hit = np.isfinite(dist)
+        if hit.sum() < 100:
+            return float(hit.mean()) if len(hit) else 0.0, 0.0
+        p, n = points[hit], np.asarray(reference.normals)[idx[hit]]
+        p = p - p.mean(0)
+        radius = float(np.sqrt((p ** 2).sum(1).mean())) or 1.0
+        J = np.concatenate([np.cross(p, n) / radius, n], axis=1)   # (M, 6): d(residual)/d(rotation, translation)
+        eig = np.linalg.eigvalsh(J.T @ J)
+        return float(hit.mean()), float(np.sqrt(max(eig[0], 0.0) / eig[-1]))
+
+    def check(self, observation: Observation, demo: Any, demo_key: str | None = None,
+              live_mask: np.ndarray | None = None) -> Drift:
+        """The live scene of `observation` (without the target's pixels `live_mask` (H, W) bool) against
+        the first depth frame of `demo` (a Demo; without its object's mask)."""
         import open3d as o3d
 
-        reference = self._references.get(demo_key) if demo_key is not None else None
-        if reference is None:
-            reference = self._cloud(demo.depth, demo.K, demo.T_world_cam, normals=True)
-            if demo_key is not None:
-                self._references[demo_key] = reference
-        live = self._cloud(observation.depth, observation.K, observation.T_world_cam, normals=False)
+        reference, tree = self._reference(demo, demo_key)
+        live = self._cloud(observation.depth, observation.K, observation.T_world_cam, live_mask, normals=False)
         reg = o3d.pipelines.registration
         C, fitness = np.eye(4), 0.0
+        near, observed = self.observability(np.asarray(live.points), reference, tree, self.distances[0])
+        if near >= self.min_fitness and observed < self.min_observability:   # a bare table: a fit could slide on it
+            return Drift(np.eye(4), 0.0, 0.0, near, observed, applied=False)
         if len(live.points) >= 100 and len(reference.points) >= 100:
             for d in self.distances:
                 result = reg.registration_icp(live, reference, d, C,
                                               reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=d)),
                                               reg.ICPConvergenceCriteria(max_iteration=self.iterations))
                 C, fitness = np.asarray(result.transformation), float(result.fitness)
+        if not np.all(np.isfinite(C)):
+            C, fitness = np.eye(4), 0.0
         translation = float(np.linalg.norm(C[:3, 3]))
         rotation = float(np.rad2deg(np.linalg.norm(so3.log(C[:3, :3]))))
         if fitness < self.min_fitness:
@@ -121,4 +165,4 @@ class CameraDriftCheck:
                 f"deg (a correction above {100 * self.max_translation:.1f} cm / {self.max_rotation_deg} deg is not "
                 f"applied; {100 * fitness:.0f}% of the scene agrees after the fit): the camera has moved since the "
                 "demos were recorded. Recalibrate it (T_world_cam). Not moving the robot", fitness=fitness)
-        return Drift(se3.make(C[:3, :3], C[:3, 3]), translation, rotation, fitness)
+        return Drift(se3.make(C[:3, :3], C[:3, 3]), translation, rotation, fitness, observed, applied=True)

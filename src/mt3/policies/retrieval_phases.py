@@ -110,9 +110,10 @@ class RetrievalStep:
 
         if self.camera_check is not None:
             t = time.perf_counter()
-            drift = self.camera_check.check(observation, demo, demo_key=plan.demo_id)
-            points_live = se3.apply(drift.correction, points_live).astype(points_live.dtype)
-            plan.points_live_world = points_live
+            drift = self.camera_check.check(observation, demo, demo_key=plan.demo_id, live_mask=mask)
+            if drift.applied:
+                points_live = se3.apply(drift.correction, points_live).astype(points_live.dtype)
+                plan.points_live_world = points_live
             plan.extras["camera_drift"] = drift.to_json()
             timings["camera"] = time.perf_counter() - t
         if self.recognizer is not None:
