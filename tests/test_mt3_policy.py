@@ -168,11 +168,13 @@ def test_a_refused_best_match_falls_back_to_the_next_retrieved_demo(tmp_path: Pa
     cyl_id, box_id = sorted(store.list(skill="pick up box"), key=lambda i: np.linalg.norm(store.points(i).mean(0)[:2] - T_box_demo[:2, 3]), reverse=True)
     strict = RegistrationPoseEstimator(RegistrationConfig(min_fitness=0.8))  # cylinder 0.75, box 0.83
     live = _live(np.eye(4))
-    paper = make_mt3_policy(store, **components(estimator=strict), verify_top=1)
+    # recognizer off: its width test would refuse the cylinder demo (1.4x narrower) before pose estimation
+    paper = make_mt3_policy(store, **components(estimator=strict, recognizer="none"), verify_top=1)
     with pytest.raises(RegistrationFailed):
         paper.reset(live, "pick up the box")
     assert paper.current_plan.topk[0][0] == cyl_id
-    plan = make_mt3_policy(store, **components(estimator=strict), verify_top=2).reset(live, "pick up the box")
+    plan = make_mt3_policy(store, **components(estimator=strict, recognizer="none"), verify_top=2).reset(
+        live, "pick up the box")
     assert plan.demo_id == box_id and [r[0] for r in plan.extras["refused"]] == [cyl_id]
     trans, rot = _pose_error(plan.T_delta, T_DEMO_BOX @ se3.inverse(T_box_demo))
     assert trans < 0.005 and rot < 2.0, (trans, rot)

@@ -29,7 +29,7 @@ RECOGNIZER_CHOICES: dict[str, str | None] = {"shape": "mt3.perception.recognitio
 #: Camera drift checks of the live scene against the retrieved demo's first frame ("none": the calibration is trusted).
 CAMERA_CHECK_CHOICES: dict[str, str | None] = {"demo": "mt3.perception.camera_drift:CameraDriftCheck", "none": None}
 DEFAULT_ENCODER, DEFAULT_ESTIMATOR, DEFAULT_SEGMENTER, DEFAULT_RECOGNIZER = "voxel", "learned", "truth", "shape"
-DEFAULT_CAMERA_CHECK = "none"
+DEFAULT_CAMERA_CHECK = "demo"
 
 
 def _named(kind: str, choices: dict[str, str], value: Any, **kwargs: Any) -> Any:
