@@ -61,14 +61,15 @@ class CameraDriftCheck:
     correspondence distances, `iterations` each. max_translation (m), max_rotation_deg: the largest
     correction applied. min_fitness: the share of live points within the final ICP distance needed to
     trust the fit. min_observability: the least `observability` for which the correction is applied.
-    The demo's cloud (with normals) is cached by `demo_key`.
+    The demo's cloud (with normals) is cached by `demo_key`, for the last `cache_size` demos.
     """
 
     name = "demo"
 
     def __init__(self, voxel_size: float = 0.02, max_translation: float = 0.03, max_rotation_deg: float = 3.0,
                  min_fitness: float = 0.5, distances: tuple[float, ...] = (0.05, 0.025, 0.012), stride: int = 2,
-                 max_points: int = 3000, iterations: int = 15, min_observability: float = 0.02):
+                 max_points: int = 3000, iterations: int = 15, min_observability: float = 0.02,
+                 cache_size: int = 16):
         if not (voxel_size > 0 and max_translation > 0 and max_rotation_deg > 0 and 0 < min_fitness <= 1
                 and distances and all(d > 0 for d in distances) and stride >= 1 and max_points >= 100
                 and iterations >= 1 and 0 <= min_observability < 1):
@@ -81,7 +82,7 @@ class CameraDriftCheck:
         self.max_rotation_deg, self.min_fitness = float(max_rotation_deg), float(min_fitness)
         self.distances = tuple(float(d) for d in distances)
         self.stride, self.max_points, self.iterations = int(stride), int(max_points), int(iterations)
-        self.min_observability = float(min_observability)
+        self.min_observability, self.cache_size = float(min_observability), max(int(cache_size), 1)
         self._references: dict[str, Any] = {}
 
     def _cloud(self, depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray, exclude: np.ndarray | None,
@@ -111,6 +112,8 @@ class CameraDriftCheck:
             cloud = self._cloud(demo.depth, demo.K, demo.T_world_cam, demo.mask, normals=True)
             cached = cloud, cKDTree(np.asarray(cloud.points))
             if demo_key is not None:
+                if len(self._references) >= self.cache_size:   # about 1 MB each: keep the last few
+                    self._references.pop(next(iter(self._references)))
                 self._references[demo_key] = cached
         return cached
 
