@@ -168,6 +168,8 @@ def test_horizontal_extent_is_the_long_side_at_any_yaw() -> None:
         xy = rng.uniform([-0.1, -0.03], [0.1, 0.03], size=(4000, 2))
         pts = np.c_[xy @ so3.rot_z(yaw)[:2, :2].T + [0.6, 0.1], rng.uniform(0, 0.05, 4000)]
         assert horizontal_extent(pts) == pytest.approx(0.2 * 0.96, rel=0.03)   # the 2nd-98th percentile span
+        table = np.c_[rng.uniform([0.4, -0.1], [0.8, 0.3], size=(1500, 2)), np.zeros(1500)]   # a mask spilling onto it
+        assert horizontal_extent(np.r_[pts, table]) == pytest.approx(0.2 * 0.96, rel=0.05)
 
 
 def test_a_narrower_object_of_the_same_shape_is_refused_by_its_width(trained) -> None:

@@ -37,8 +37,13 @@ DEFAULT_RECOGNIZER_PATH = ASSETS / "shape_recognizer.pt"
 
 def horizontal_extent(points_world: np.ndarray) -> float:
     """Width (m) of a world-frame cloud (N, 3): the 2nd-98th percentile span of its x, y projection
-    along that projection's principal axis (robust to stray mask pixels; yaw-invariant)."""
-    xy = points_world[:, :2].astype(np.float64)
+    along that projection's principal axis (yaw-invariant), over the points above the bottom quarter
+    of its height (at least 3 mm up): a mask that spills over the object's outline adds points of the
+    table behind it, all at the bottom, which would otherwise widen it by centimetres."""
+    z = points_world[:, 2]
+    lo, hi = np.percentile(z, [1, 99])
+    upper = points_world[z > lo + max(0.25 * (hi - lo), 0.003)]
+    xy = (upper if len(upper) >= 20 else points_world)[:, :2].astype(np.float64)
     xy = xy - xy.mean(0)
     axis = np.linalg.eigh(xy.T @ xy)[1][:, -1]
     lo, hi = np.percentile(xy @ axis, [2, 98])
