@@ -26,7 +26,7 @@ from mt3.errors import SimError
 from mt3.eval.evaluation import evaluation_episode, fault_applies
 from mt3.perception.recognition import ShapeRecognizer, noun_key
 from mt3.perception.rgbd import object_points_world
-from mt3.tasks.episode import make_episode
+from mt3.tasks.demonstrator import demo_scene
 from mt3.tasks.suite import TaskSuite, suite_config
 
 
@@ -48,9 +48,8 @@ def demo_clouds(suite: TaskSuite) -> dict[str, list[np.ndarray]]:
     for task in suite:
         if task.split != "seen":
             continue
-        seed = int(suite.scene_rng(task, 0).integers(2**31))
         try:
-            episode = make_episode(task, np.random.default_rng(seed), render=True, depth_noise=True, phrasing=0)
+            _, episode = demo_scene(task, suite.scene_rng(task, 0), depth_noise=True)
         except SimError:
             continue
         cloud = first_cloud(episode, task.target)

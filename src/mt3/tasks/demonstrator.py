@@ -161,15 +161,20 @@ def record_demo(task: Task, rng: np.random.Generator, depth_noise: bool = False)
     return record_tracked_demo(task, rng, depth_noise)[0]
 
 
+def demo_scene(task: Task, rng: np.random.Generator, depth_noise: bool = False) -> tuple[int, Episode]:
+    """(scene seed, the rendered Episode) that `record_tracked_demo` records in for this `rng`, before
+    any motion (its first frame is the demo's stored one). The caller closes `episode.world`."""
+    seed = int(rng.integers(2**31))
+    return seed, make_episode(task, np.random.default_rng(seed), render=True, depth_noise=depth_noise, phrasing=0)
+
+
 def record_tracked_demo(task: Task, rng: np.random.Generator, depth_noise: bool = False,
                         track_every: int = 0) -> tuple[Demo, ObjectTrack | None]:
     """`record_demo`, and with `track_every` > 0 the target's `ObjectTrack` through it (a capture every
     `track_every` control periods; None when the target was hidden in all of them, or not asked for).
     The same scene and motion as `record_demo` for the same `rng`."""
     t0 = time.perf_counter()
-    seed = int(rng.integers(2**31))
-    episode = make_episode(task, np.random.default_rng(seed), render=True, depth_noise=depth_noise,
-                           phrasing=0)
+    seed, episode = demo_scene(task, rng, depth_noise)
     try:
         tracker = TrackRecorder(episode, track_every) if track_every > 0 else None
         demo = _record(task, episode, seed, t0, tracker)
