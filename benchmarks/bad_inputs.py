@@ -66,7 +66,7 @@ def data_rows(tmp: Path) -> list[Row]:
 
     checked = MT3(mt3.store, camera_check="demo")
     moved = good.T_world_cam.copy()
-    moved[:3, 3] += (0.05, 0.0, 0.0)
+    moved[:3, 3] += (0.0, 0.0, 0.03)
 
     def accepted_nan() -> str:
         obs = Observation(**_observation(good, depth=nan_depth))
@@ -96,7 +96,7 @@ def data_rows(tmp: Path) -> list[Row]:
         ("Observation: depth of another size than RGB", outcome(lambda: Observation(**_observation(good, depth=good.depth[:-1])))),
         ("plan: the target's mask is empty", outcome(plan(masks={"mug": np.zeros_like(good.mask)}))),
         ("plan: no mask for the target", outcome(plan(masks={}))),
-        ("plan (camera_check='demo'): the camera moved 5 cm since the demos",
+        ("plan (camera_check='demo'): the camera 3 cm higher than calibrated (only a table to see)",
          outcome(lambda: checked.plan(Observation(**_observation(good, T_world_cam=moved)), "pick up the mug"))),
         ("plan: unknown command", outcome(lambda: mt3.plan(Observation(**_observation(good)), "juggle the chainsaws"))),
         ("plan: empty command", outcome(lambda: mt3.plan(Observation(**_observation(good)), "   "))),

@@ -74,6 +74,9 @@ def test_a_bare_table_cannot_fix_the_camera_so_nothing_is_corrected() -> None:
     drift = CameraDriftCheck().check(wrong, demo, live_mask=wrong.masks["box"])
     assert not drift.applied and drift.observability < 0.02
     np.testing.assert_array_equal(drift.correction, np.eye(4))
+    lifted = dataclasses.replace(live, T_world_cam=se3.make(np.eye(3), [0, 0, 0.02]) @ live.T_world_cam)
+    with pytest.raises(CameraMoved, match="too bare"):   # the height a bare table does fix: 2 cm off
+        CameraDriftCheck().check(lifted, demo, live_mask=lifted.masks["box"])
     rich = CameraDriftCheck().check(scene(T_DEMO), make_demo("pick up box", "box", BOX, T_DEMO, distractors=STATIC))
     assert rich.applied and rich.observability > 0.02
 

@@ -15,8 +15,9 @@ C applied to a live world-frame cloud corrects it.
   camera (or the workcell) has moved and the check raises `CameraMoved` before any motion.
 - The target object is left out of both clouds (its live mask and the demo's), so its own motion
   is not read as the camera's. A scene that fixes the camera in fewer than 6 DoF (a bare table
-  fixes only its height and tilt) is not corrected at all (`observability`, `applied` False):
-  the calibration is then trusted as without the check.
+  fixes only its height and tilt) is not corrected at all (`observability`, `applied` False),
+  and the calibration is trusted, unless the directions it does fix disagree by over a third of
+  `max_translation` (then `CameraMoved`).
 - Too few points agreeing after the fit (`min_fitness`) means the two scenes do not match: the
   camera has moved further than the fit reaches, or looks at another workcell than the demos'. The
   check cannot vouch for the calibration and raises `CameraMoved` too (use it only with demos
@@ -117,21 +118,24 @@ class CameraDriftCheck:
                 self._references[demo_key] = cached
         return cached
 
-    def observability(self, points: np.ndarray, reference: Any, tree: Any, distance: float) -> tuple[float, float]:
-        """(share of the scene's points (N, 3) matched within `distance` m, observability): how well the
-        matched points fix all 6 DoF of the camera, in [0, 1], the sqrt of the smallest over the largest
-        eigenvalue of the point-to-plane normal matrix (rotations scaled by the cloud's RMS radius). A bare
-        table fixes only 3 (height, tilt): about 0."""
+    def observability(self, points: np.ndarray, reference: Any, tree: Any,
+                      distance: float) -> tuple[float, float, float]:
+        """(share of the scene's points (N, 3) matched within `distance` m, observability, median
+        point-to-plane distance of the matched points in m). Observability: how well the matched points
+        fix all 6 DoF of the camera, in [0, 1], the sqrt of the smallest over the largest eigenvalue of
+        the point-to-plane normal matrix (rotations scaled by the cloud's RMS radius). A bare table fixes
+        only 3 (height, tilt): about 0."""
         dist, idx = tree.query(points, distance_upper_bound=distance)
         hit = np.isfinite(dist)
         if hit.sum() < 100:
-            return float(hit.mean()) if len(hit) else 0.0, 0.0
-        p, n = points[hit], np.asarray(reference.normals)[idx[hit]]
-        p = p - p.mean(0)
+            return float(hit.mean()) if len(hit) else 0.0, 0.0, float("inf")
+        q, n = np.asarray(reference.points)[idx[hit]], np.asarray(reference.normals)[idx[hit]]
+        residual = float(np.median(np.abs(((points[hit] - q) * n).sum(1))))
+        p = points[hit] - points[hit].mean(0)
         radius = float(np.sqrt((p ** 2).sum(1).mean())) or 1.0
         J = np.concatenate([np.cross(p, n) / radius, n], axis=1)   # (M, 6): d(residual)/d(rotation, translation)
         eig = np.linalg.eigvalsh(J.T @ J)
-        return float(hit.mean()), float(np.sqrt(max(eig[0], 0.0) / eig[-1]))
+        return float(hit.mean()), float(np.sqrt(max(eig[0], 0.0) / eig[-1])), residual
 
     def check(self, observation: Observation, demo: Any, demo_key: str | None = None,
               live_mask: np.ndarray | None = None) -> Drift:
@@ -143,8 +147,14 @@ class CameraDriftCheck:
         live = self._cloud(observation.depth, observation.K, observation.T_world_cam, live_mask, normals=False)
         reg = o3d.pipelines.registration
         C, fitness = np.eye(4), 0.0
-        near, observed = self.observability(np.asarray(live.points), reference, tree, self.distances[0])
+        near, observed, residual = self.observability(np.asarray(live.points), reference, tree, self.distances[0])
         if near >= self.min_fitness and observed < self.min_observability:   # a bare table: a fit could slide on it
+            if residual > self.max_translation / 3:   # but it does fix the height and the tilt
+                raise CameraMoved(
+                    f"the head camera's view of the table is {100 * residual:.1f} cm off the demo's (median "
+                    f"point-to-plane distance; the scene is too bare to correct the camera in every direction): the "
+                    "camera has moved since the demos were recorded. Recalibrate it (T_world_cam). Not moving the "
+                    "robot", fitness=near)
             return Drift(np.eye(4), 0.0, 0.0, near, observed, applied=False)
         if len(live.points) >= 100 and len(reference.points) >= 100:
             for d in self.distances:
