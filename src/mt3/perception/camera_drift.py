@@ -39,8 +39,9 @@ from mt3.robot.protocol import Observation
 @dataclass
 class Drift:
     """One check: the correction C (4, 4) world frame (identity when not applied), the fit's translation
-    (m) and rotation (deg), the share of live points that agree with the demo's scene after it, its
-    `observability`, and whether C was applied (not when the scene fixes the camera too poorly)."""
+    (m) and rotation (deg), the share of live points that agree with the demo's scene after it (when no
+    fit was run: within the coarsest ICP distance), the scene's `observability` before the fit, and
+    whether C was applied (not when the scene fixes the camera too poorly)."""
 
     correction: np.ndarray
     translation_m: float
