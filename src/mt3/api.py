@@ -98,7 +98,8 @@ class MT3:
     store, when a demo lies outside it. recognizer: the shape check of the segmented object before
     any motion (default "shape", `mt3.perception.recognition.ShapeRecognizer`; "none": no check).
     camera_check: "demo" checks the head camera against the retrieved demo's scene and corrects a small
-    drift, refusing a large one (`mt3.perception.camera_drift.CameraDriftCheck`); default "none".
+    drift, refusing a large one (`mt3.perception.camera_drift.CameraDriftCheck`; the default); "none"
+    trusts the calibration (for demos recorded in another workcell).
     """
 
     def __init__(self, store: Any, encoder: Any = None, estimator: Any = None, segmenter: Any = None,

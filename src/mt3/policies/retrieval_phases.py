@@ -61,7 +61,7 @@ class RetrievalStep:
     segmenter: `segment(observation, object_name) -> (H, W) bool`. encoder: a GeometryEncoder.
     recognizer: `check(points_live, points_demo, noun, demo_key) -> Recognition` that raises
     ObjectNotRecognized for a live object unlike the retrieved demo's (`mt3.perception.recognition
-    .ShapeRecognizer`; None: no check). camera_check: `check(observation, demo, demo_key) -> Drift`
+    .ShapeRecognizer`; None: no check). camera_check: `check(observation, demo, demo_key, live_mask) -> Drift`
     whose `correction` (4, 4) is applied to the live cloud, or CameraMoved (`mt3.perception.camera_drift
     .CameraDriftCheck`; None: the calibration is trusted).
     voxel_size: metres, the live cloud's downsampling (match the store's). k: top-k kept for diagnostics.
