@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
+from types import SimpleNamespace
 
 import mt3  # noqa: F401  (first: it makes rendering headless before mujoco is imported)
 import numpy as np
@@ -28,9 +29,9 @@ from mt3.tasks.demonstrator import demo_scene
 from mt3.tasks.suite import TaskSuite, suite_config
 
 
-def demo_frames(suite: TaskSuite) -> dict[str, object]:
-    """{skill: the first frame (an Observation) of its first seen task's demo scene}."""
-    out: dict[str, object] = {}
+def demo_frames(suite: TaskSuite) -> dict[str, SimpleNamespace]:
+    """{skill: the depth, K, T_world_cam and target mask of its first seen task's demo scene's first frame}."""
+    out: dict[str, SimpleNamespace] = {}
     for task in suite:
         if task.split != "seen" or task.skill.name in out:
             continue
@@ -39,8 +40,9 @@ def demo_frames(suite: TaskSuite) -> dict[str, object]:
         except SimError:
             continue
         try:
-            obs = episode.world.capture()
-            out[task.skill.name] = dataclasses.replace(obs, masks={}), obs.masks.get(task.target)
+            obs = episode.world.capture()   # what the store keeps of a demo's first frame
+            out[task.skill.name] = SimpleNamespace(depth=obs.depth, K=obs.K, T_world_cam=obs.T_world_cam,
+                                                   mask=obs.masks.get(task.target))
         finally:
             episode.world.close()
     return out
@@ -61,9 +63,7 @@ def rows(suite: TaskSuite, check: CameraDriftCheck) -> list[dict]:
         finally:
             episode.world.close()
         wrong = dataclasses.replace(obs, T_world_cam=obs.T_world_cam @ fault.params["T_error"])
-        demo_obs, demo_mask = demos[task.skill.name]
-        demo = dataclasses.make_dataclass("Frame", ["depth", "K", "T_world_cam", "mask"])(
-            demo_obs.depth, demo_obs.K, demo_obs.T_world_cam, demo_mask)
+        demo = demos[task.skill.name]
         M = wrong.T_world_cam @ se3.inverse(obs.T_world_cam)   # true world -> reported world
         t, c = time.perf_counter(), time.process_time()
         try:

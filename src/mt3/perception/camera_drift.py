@@ -32,7 +32,7 @@ import numpy as np
 
 from mt3.errors import CameraMoved, ConfigError
 from mt3.geometry import se3, so3
-from mt3.geometry.pointcloud import depth_to_points_world
+from mt3.geometry.pointcloud import depth_to_points_world, to_open3d, voxel_downsample
 from mt3.robot.protocol import Observation
 
 
@@ -96,8 +96,8 @@ class CameraDriftCheck:
         s = self.stride
         depth = np.where(exclude, 0.0, depth) if exclude is not None else depth
         K_sub = np.diag([1.0 / s, 1.0 / s, 1.0]) @ K   # pixel (s u, s v) of the image is (u, v) of the subsample
-        points = depth_to_points_world(np.ascontiguousarray(depth[::s, ::s]), K_sub, T_world_cam).astype(np.float64)
-        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points)).voxel_down_sample(self.voxel_size)
+        points = depth_to_points_world(np.ascontiguousarray(depth[::s, ::s]), K_sub, T_world_cam)
+        cloud = to_open3d(voxel_downsample(points, self.voxel_size))
         if normals:
             cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2 * self.voxel_size, max_nn=30))
         elif len(cloud.points) > self.max_points:
