@@ -124,6 +124,17 @@ def test_the_segmenter_returns_one_object_at_frame_resolution(trained):
     truth = np.kron(data.labels[0], np.ones((2, 2), np.uint8))
     assert (truth[mask] == 1).mean() > 0.8, "one instance of the noun (the most confident), not all of them"
     assert not (truth[mask] == 2).any()
+    both = seg.candidates(_observation(data, 0), "cube")
+    assert len(both) == 2 and (truth[both[1]] == 2).mean() > 0.8, "the other cube is the second candidate"
+    offered = []
+    chosen = seg.segment(_observation(data, 0), "cube", prefer=lambda masks: offered.append(len(masks)) or 1)
+    assert offered == [2] and np.array_equal(chosen, both[1]), "prefer picks among the candidates"
+    audited = SegmentationAudit(seg)   # the bench's wrappers pass prefer on
+    assert np.array_equal(audited.segment(_observation(data, 0), "cube", prefer=lambda masks: 1), both[1])
+    with pytest.raises(ConfigError, match="candidate 5 of 2"):
+        seg.segment(_observation(data, 0), "cube", prefer=lambda masks: 5)
+    solo = LearnedSegmenter(model, candidate_share=1.0)   # only the most confident region is a candidate
+    assert len(solo.candidates(_observation(data, 0), "cube")) == 1
 
 
 def test_the_segmenter_refuses_absent_objects_and_bad_frames(trained):
@@ -184,3 +195,14 @@ def test_the_bench_knows_its_segmenters():
     assert BenchConfig(segmenter="learned").segmenter == "learned"
     with pytest.raises(ConfigError, match="segmenter"):
         BenchConfig(segmenter="oracle")
+
+
+def test_the_shipped_segmenter_was_trained_on_every_category_of_the_object_library():
+    """A category added to the library after training is a noun the shipped segmenter has never seen
+    (it then finds nothing, or another object): retrain (`mt3 train segmenter`) and update its model card."""
+    from mt3.perception.learned_segmentation import DEFAULT_SEGMENTER_PATH
+    from mt3.perception.models.checkpoint import load_checkpoint
+    from mt3.sim.objects import CATEGORIES
+
+    trained_on = set(load_checkpoint(DEFAULT_SEGMENTER_PATH)["metadata"].get("categories", ()))
+    assert sorted(set(CATEGORIES) - trained_on) == []

@@ -526,7 +526,8 @@ def train_segmenter_command(
         cfg = SegmenterTrainConfig()
         cfg.train = replace(cfg.train, seed=seed, max_time_s=minutes * 60, **({"steps": steps} if steps else {}))
         result = train_segmenter(cfg, out, train, nouns, {"val_instance": val}, resume=resume,
-                                 metadata={"data": data_cfg.key(), "train_views": len(train), "val_views": len(val)})
+                                 metadata={"data": data_cfg.key(), "train_views": len(train), "val_views": len(val),
+                                           "categories": names})
     except MT3Error as exc:
         _fail(exc)
     console.print(f"[green]trained[/green] segmenter: {result}")

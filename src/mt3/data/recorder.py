@@ -73,9 +73,12 @@ class DemoRecorder:
 
     def start(self, observation: Observation | None = None) -> None:
         """Begin at the alignment pose: the first frame (`observation`, or a capture now) and its mask
-        (SegmentationFailed when the target is not found), then the first sample."""
+        (SegmentationFailed when the target is not found; of several objects of the noun, the one nearest
+        the gripper), then the first sample."""
+        from mt3.perception.instance_choice import segment_near
+
         obs = observation if observation is not None else self.robot.capture()
-        mask = np.asarray(self.segmenter.segment(obs, self.object_name), bool)
+        mask = np.asarray(segment_near(self.segmenter, obs, self.object_name, obs.T_world_ee[:3, 3]), bool)
         if int(mask.sum()) < MIN_MASK_PIXELS:
             raise InvalidDemo("mask", f"the {self.object_name!r} covers {int(mask.sum())} pixels of the first frame "
                                       f"(< {MIN_MASK_PIXELS}); move the arm out of the camera's view and start again")

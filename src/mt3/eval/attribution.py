@@ -10,6 +10,7 @@ import numpy as np
 
 from mt3.eval.rollout import Rollout
 from mt3.geometry import se3
+from mt3.perception.segmentation import segment_with
 
 STAGES = ("retrieval", "segmentation", "pose estimation", "planning", "safety", "execution")
 
@@ -161,8 +162,8 @@ class SegmentationAudit:
     def start(self, target: str) -> None:
         self.target, self.first_iou = target, None
 
-    def segment(self, observation: Any, object_name: str) -> np.ndarray:
-        mask = self.inner.segment(observation, object_name)
+    def segment(self, observation: Any, object_name: str, prefer: Any = None) -> np.ndarray:
+        mask = segment_with(self.inner, observation, object_name, prefer)
         truth = (observation.masks or {}).get(self.target) if self.target is not None else None
         if self.first_iou is None and truth is not None:
             union = int(np.logical_or(mask, truth).sum())

@@ -26,6 +26,7 @@ import numpy as np
 
 from mt3.errors import ConfigError
 from mt3.geometry import se3, so3
+from mt3.perception.segmentation import segment_with
 from mt3.robot.protocol import Observation
 
 
@@ -223,8 +224,8 @@ class FaultySegmenter:
     def start(self, fault: EpisodeFault | None) -> None:
         self.episode_fault = fault if fault is not None and fault.fault.kind == "mask" else None
 
-    def segment(self, observation: Any, object_name: str) -> np.ndarray:
-        mask = self.inner.segment(observation, object_name)
+    def segment(self, observation: Any, object_name: str, prefer: Any = None) -> np.ndarray:
+        mask = segment_with(self.inner, observation, object_name, prefer)
         f = self.episode_fault
         return mask if f is None else corrupt_mask(mask, f.name, f.params)
 

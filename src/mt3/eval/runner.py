@@ -200,7 +200,7 @@ def record_task_demo(suite, task, k: int, demos_per_task: int, attempts: int, de
         try:
             demo, track = record_tracked_demo(task, rng, depth_noise=depth_noise, track_every=track_every)
             if segmenter is not None:
-                demo.mask = segmenter.segment(demo_observation(demo), demo.object_name)
+                demo.mask = demo_mask(segmenter, demo)
                 demo.metadata["segmenter"] = getattr(segmenter, "name", type(segmenter).__name__)
         except (SimError, SegmentationFailed) as exc:  # rejected, or a scene that could not be built: next scene
             log.append({"task": task.id, "demo": k, "attempt": attempt, "rejected": str(exc)})
@@ -220,6 +220,14 @@ def _stored(store, demo, log: list[dict], track: Any = None, tracks_dir: Path | 
         if track is not None and tracks_dir is not None:
             track.save(tracks_dir / f"{log[-1]['id']}.npz")
     return log
+
+
+def demo_mask(segmenter: Any, demo) -> np.ndarray:
+    """The segmenter's mask of the demo's object in its first frame; of several objects of the noun,
+    the one nearest the gripper's first pose (where the demonstrated motion goes)."""
+    from mt3.perception.instance_choice import segment_near
+
+    return segment_near(segmenter, demo_observation(demo), demo.object_name, demo.T_world_ee[0, :3, 3])
 
 
 def demo_observation(demo) -> Observation:

@@ -3,7 +3,8 @@
 The frame (RGB + depth) is resized to the network's working size, the object noun is embedded with
 MiniLM, the per-pixel probabilities are scaled back to the frame and thresholded. The net finds
 every instance of the noun; the segmenter returns ONE object: the connected region holding the most
-probability mass (with two mugs on the table, the more confidently seen one). Defaults to the weights
+probability mass (with two mugs on the table, the more confidently seen one), or, given `prefer`, the
+candidate region it picks. Defaults to the weights
 shipped in ``mt3/assets`` (no network). Masks are in the observation's pixel grid.
 """
 from __future__ import annotations
@@ -18,7 +19,7 @@ from scipy import ndimage
 
 from mt3.errors import ConfigError, SegmentationFailed
 from mt3.perception.models.segmenter_net import SegmenterNet, image_tensor, noun_text
-from mt3.perception.segmentation import SEGMENTERS, frame_arrays, normalise_label
+from mt3.perception.segmentation import SEGMENTERS, Prefer, frame_arrays, normalise_label
 from mt3.retrieval.text_embedding import TextEmbedder
 from mt3.robot.protocol import Observation
 
@@ -29,12 +30,14 @@ class LearnedSegmenter:
     """segment(observation, object_name) -> (H, W) bool mask of one object of that noun.
 
     threshold: probability above which a pixel is the object. min_pixels: a smaller region counts as
-    not found (SegmentationFailed)."""
+    not found (SegmentationFailed). Candidates offered to `prefer`: the regions of at least min_pixels
+    whose probability mass is at least `candidate_share` of the largest's, at most `max_candidates`."""
 
     def __init__(self, model: SegmenterNet | str | Path | None = None, device: str = "cpu",
-                 threshold: float = 0.5, min_pixels: int = 20):
-        if not 0.0 < threshold < 1.0 or min_pixels < 1:
-            raise ConfigError(f"threshold must be in (0, 1) and min_pixels >= 1, got {threshold}, {min_pixels}")
+                 threshold: float = 0.5, min_pixels: int = 20, candidate_share: float = 0.2, max_candidates: int = 4):
+        if not 0.0 < threshold < 1.0 or min_pixels < 1 or not 0.0 < candidate_share <= 1.0 or max_candidates < 1:
+            raise ConfigError(f"threshold must be in (0, 1), min_pixels and max_candidates >= 1 and candidate_share "
+                              f"in (0, 1], got {threshold}, {min_pixels}, {max_candidates}, {candidate_share}")
         if model is None or isinstance(model, (str, Path)):
             path = Path(model) if model is not None else DEFAULT_SEGMENTER_PATH
             model = SegmenterNet.from_pretrained(path, device=device)
@@ -45,6 +48,7 @@ class LearnedSegmenter:
         self.model = model.to(device).eval()
         self.device = torch.device(device)
         self.threshold, self.min_pixels = float(threshold), int(min_pixels)
+        self.candidate_share, self.max_candidates = float(candidate_share), int(max_candidates)
         self.text = TextEmbedder()
 
     @torch.inference_mode()
@@ -64,19 +68,32 @@ class LearnedSegmenter:
         prob = torch.sigmoid(F.interpolate(logits[:, None], size=(H, W), mode="bilinear", align_corners=False))
         return prob[0, 0].cpu().numpy()
 
-    def segment(self, observation: Observation, object_name: str) -> np.ndarray:
+    def candidates(self, observation: Observation, object_name: str) -> list[np.ndarray]:
+        """(H, W) bool masks of the objects of that noun (see the class docstring), most probability mass
+        first; SegmentationFailed when there is none."""
         prob = self.probabilities(observation, object_name)
         regions, n = ndimage.label(prob > self.threshold)
         if n == 0:
             raise SegmentationFailed(f"no {object_name!r} found in the image (highest probability "
                                      f"{float(prob.max()):.2f} < {self.threshold})")
+        valid = np.asarray(observation.depth) > 0
         mass = ndimage.sum_labels(prob, regions, index=np.arange(1, n + 1))
-        mask = regions == int(np.argmax(mass)) + 1
-        mask &= np.asarray(observation.depth) > 0
-        if int(mask.sum()) < self.min_pixels:
-            raise SegmentationFailed(f"the {object_name!r} found covers {int(mask.sum())} pixels with depth "
+        pixels = ndimage.sum_labels(valid, regions, index=np.arange(1, n + 1))
+        order = np.argsort(-mass, kind="stable")
+        if pixels[order[0]] < self.min_pixels:
+            raise SegmentationFailed(f"the {object_name!r} found covers {int(pixels[order[0]])} pixels with depth "
                                      f"(< {self.min_pixels}); it is occluded or out of view")
-        return mask
+        keep = [k for k in order if pixels[k] >= self.min_pixels and mass[k] >= self.candidate_share * mass[order[0]]]
+        return [(regions == k + 1) & valid for k in keep[: self.max_candidates]]
+
+    def segment(self, observation: Observation, object_name: str, prefer: Prefer | None = None) -> np.ndarray:
+        masks = self.candidates(observation, object_name)
+        if prefer is None or len(masks) == 1:
+            return masks[0]
+        k = int(prefer(masks))
+        if not 0 <= k < len(masks):
+            raise ConfigError(f"prefer chose candidate {k} of {len(masks)}")
+        return masks[k]
 
 
 SEGMENTERS["learned"] = LearnedSegmenter

@@ -2,12 +2,14 @@
 
 A segmenter maps an Observation and an object noun ("drawer", "mug") to an (H, W) bool mask of
 that object in `observation.rgb` / `observation.depth`. Real-robot models plug in behind the same
-protocol (register them in `SEGMENTERS`).
+protocol (register them in `SEGMENTERS`). A segmenter that can find several objects of one noun (two
+bowls) may take `prefer`, a caller's rule for choosing among them (`segment_with`).
 """
 from __future__ import annotations
 
 import difflib
-from typing import Callable, Protocol, runtime_checkable
+import inspect
+from typing import Callable, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
@@ -23,6 +25,26 @@ class Segmenter(Protocol):
     """segment(observation, object_name) -> (H, W) bool mask; raises SegmentationFailed."""
 
     def segment(self, observation: Observation, object_name: str) -> np.ndarray: ...
+
+
+#: A caller's choice among candidate masks (each (H, W) bool, most confident first): the index of the one meant.
+Prefer = Callable[[Sequence[np.ndarray]], int]
+
+
+def takes_prefer(segmenter: object) -> bool:
+    """Whether `segmenter.segment` accepts a `prefer` keyword."""
+    try:
+        return "prefer" in inspect.signature(segmenter.segment).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def segment_with(segmenter: Segmenter, observation: Observation, object_name: str,
+                 prefer: Prefer | None = None) -> np.ndarray:
+    """`segmenter.segment(observation, object_name)`, with `prefer` passed on to a segmenter that takes it."""
+    if prefer is not None and takes_prefer(segmenter):
+        return segmenter.segment(observation, object_name, prefer=prefer)
+    return segmenter.segment(observation, object_name)
 
 
 def normalise_label(name: str) -> str:
