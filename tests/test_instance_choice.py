@@ -1,4 +1,4 @@
-"""Choosing among several objects of one noun: nearest the demonstrated motion, or most like the demo's."""
+"""Choosing among several objects of one noun: the one the demonstrated motion goes to."""
 import sys
 from pathlib import Path
 
@@ -9,7 +9,7 @@ from synthetic_rgbd import box_object, make_demo, make_observation  # noqa: E402
 
 from mt3.eval.runner import demo_mask  # noqa: E402
 from mt3.geometry import se3  # noqa: E402
-from mt3.perception.instance_choice import nearest_to, size_distance  # noqa: E402
+from mt3.perception.instance_choice import nearest_to  # noqa: E402
 from mt3.perception.segmentation import segment_with  # noqa: E402
 
 
@@ -23,16 +23,6 @@ def test_nearest_to_picks_the_cloud_the_gripper_goes_to():
     assert nearest_to([left, right], (0.5, 0.17, 0.12)) == 1
     assert nearest_to([left, right], (0.5, -0.15, 0.12)) == 0
     assert nearest_to([np.zeros((0, 3)), left], (0.5, 0.2, 0.0)) == 1, "an empty cloud is never nearest"
-
-
-def test_size_distance_tells_an_object_from_another_of_its_category():
-    demo = _box((0.6, 0.0, 0.05), (0.12, 0.06, 0.10))
-    same_turned = _box((0.4, 0.1, 0.05), (0.06, 0.12, 0.10), seed=1)   # the demo's object, turned 90 deg elsewhere
-    taller = _box((0.4, -0.1, 0.065), (0.12, 0.06, 0.13), seed=2)       # 3 cm taller
-    wider = _box((0.4, -0.1, 0.05), (0.15, 0.06, 0.10), seed=3)         # 3 cm wider
-    assert size_distance(same_turned, demo) < 0.05
-    assert size_distance(taller, demo) > 0.2 and size_distance(wider, demo) > 0.15
-    assert np.isclose(size_distance(demo, taller), size_distance(taller, demo))
 
 
 def test_segment_with_passes_prefer_only_to_a_segmenter_that_takes_it():

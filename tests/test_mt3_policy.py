@@ -179,21 +179,3 @@ def test_a_refused_best_match_falls_back_to_the_next_retrieved_demo(tmp_path: Pa
     trans, rot = _pose_error(plan.T_delta, T_DEMO_BOX @ se3.inverse(T_box_demo))
     assert trans < 0.005 and rot < 2.0, (trans, rot)
 
-
-def test_of_two_objects_of_the_noun_mt3_takes_the_one_sized_like_its_demo(store: DemoStore) -> None:
-    """A segmenter that finds two mugs offers both (the other one first, as more confident); MT3 picks
-    the mug whose height and width match the retrieved demo's, and aligns to it."""
-    class TwoMugs:
-        def segment(self, observation, object_name, prefer=None):
-            masks = [observation.masks["kin"], observation.masks["mug"]]
-            return masks[prefer(masks)] if prefer else masks[0]
-
-    T_true = se3.make_4dof(0.02, -0.03, 0.0, np.deg2rad(10.0))
-    kin = cylinder_object(0.055, 0.14)
-    scene = {"mug": (MUG, T_true @ T_DEMO_MUG), "kin": (kin, se3.make_4dof(0.55, -0.2, 0.0, 0.0))}
-    parts = components()
-    plan = make_mt3_policy(store, **{**parts, "segmenter": TwoMugs()}).reset(make_observation(scene), "pick up the mug")
-    trans, rot = _pose_error(plan.T_delta, T_true)
-    assert trans < 0.006 and rot < 3.0, (trans, rot)
-    near, far = plan.extras["candidate_size_distances"][::-1]
-    assert near < far / 2, (near, far)   # 0.11 and 0.46 here

@@ -1,12 +1,8 @@
-"""Which of several objects of one noun is meant: rules for a segmenter's `prefer` (two bowls on the table).
+"""Which of several objects of one noun a demo shows: a rule for a segmenter's `prefer` (two bowls on the table).
 
-A segmenter asked for "the bowl" may find two. Two cues choose without privileged knowledge:
-- when recording a demo, the object the demonstrated motion goes to: the candidate nearest the
-  gripper's first pose of the interaction (`nearest_to`);
-- when acting, the object most like the retrieved demo's: the candidate whose height and width
-  are closest to those of the object of the demo it retrieves (`size_distance`). A seen object is
-  the very object of its demo; another instance of its category has other dimensions.
-Clouds are world-frame (N, 3) float arrays, metres.
+A segmenter asked for "the bowl" may find two. In a demo's first frame the one meant is the object
+the demonstrated motion goes to: the candidate nearest the gripper's first pose of the interaction
+(`segment_near`). Clouds are world-frame (N, 3) float arrays, metres.
 """
 from __future__ import annotations
 
@@ -15,7 +11,6 @@ from typing import Sequence
 import numpy as np
 
 from mt3.geometry.pointcloud import depth_to_points_world
-from mt3.perception.recognition import horizontal_extent
 from mt3.perception.segmentation import Segmenter, segment_with
 
 
@@ -34,13 +29,3 @@ def segment_near(segmenter: Segmenter, observation, object_name: str, point_worl
         return nearest_to(clouds, point_world)
 
     return segment_with(segmenter, observation, object_name, prefer=nearest)
-
-
-def size_distance(points_a: np.ndarray, points_b: np.ndarray) -> float:
-    """|log| of the height ratio plus |log| of the width ratio of two clouds (0 for equal sizes): height
-    is the 1st-99th percentile span of z, width `horizontal_extent` (both unchanged by a turn about z)."""
-    def size(points: np.ndarray) -> np.ndarray:
-        lo, hi = np.percentile(points[:, 2], [1, 99])
-        return np.maximum([hi - lo, horizontal_extent(points)], 1e-3)
-
-    return float(np.abs(np.log(size(points_a) / size(points_b))).sum())

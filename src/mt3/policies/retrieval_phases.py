@@ -19,7 +19,6 @@ import numpy as np
 from mt3.data.demo import Demo
 from mt3.errors import ConfigError, InvalidTransform, RegistrationFailed, RetrievalFailed
 from mt3.geometry import se3
-from mt3.perception.segmentation import segment_with
 from mt3.policies.base import Action, OpenLoopMotion, Plan
 from mt3.policies.transfer import (ee_frame_deltas, replay_targets, resample_trajectory, transfer_alignment,
                                    transfer_trajectory)
@@ -80,20 +79,6 @@ class RetrievalStep:
         self.voxel_size = float(voxel_size if voxel_size is not None else getattr(store, "voxel_size", 0.005))
         self.demos = demos or DemoCache(store)
 
-    def _most_like_its_demo(self, observation: Observation, masks: list, skill: str, plan: Plan) -> int:
-        """Of several candidate objects of the noun, the one whose size is closest to the object of the
-        demo it retrieves (`mt3.perception.instance_choice`); the sizes go to plan.extras."""
-        from mt3.perception.instance_choice import size_distance
-        from mt3.perception.rgbd import object_points_world
-
-        gaps = []
-        for mask in masks:
-            points = object_points_world(observation, mask, voxel_size=self.voxel_size)
-            demo_id = self.retriever.rank(skill, self.encoder.encode(points), 1)[0][0]
-            gaps.append(size_distance(points, self.demos.points(demo_id)))
-        plan.extras["candidate_size_distances"] = [round(g, 4) for g in gaps]
-        return int(np.argmin(gaps))
-
     def run(self, observation: Observation, command: str, plan: Plan) -> Demo:
         """Retrieve the demo for `command` in this scene; raises UnknownSkillError, SegmentationFailed (or
         ObjectNotRecognized), RetrievalFailed."""
@@ -108,8 +93,7 @@ class RetrievalStep:
         timings["language"] = time.perf_counter() - t
 
         t = time.perf_counter()
-        mask = segment_with(self.segmenter, observation, plan.object_name,
-                            prefer=lambda masks: self._most_like_its_demo(observation, masks, match.skill, plan))
+        mask = self.segmenter.segment(observation, plan.object_name)
         points_live = object_points_world(observation, mask, voxel_size=self.voxel_size)
         plan.points_live_world = points_live
         timings["segment"] = time.perf_counter() - t
