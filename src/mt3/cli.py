@@ -504,7 +504,7 @@ def train_segmenter_command(
     minutes: float = typer.Option(60.0, help="Wall-clock budget."),
     seed: int = typer.Option(0, help="Training seed; scenes are drawn at 10000 + seed."),
     resume: bool = typer.Option(True),
-    scenes: int = typer.Option(600, help="Rendered training scenes (4 views each; 60 more for validation)."),
+    scenes: int = typer.Option(700, help="Rendered training scenes (4 views each; 60 more for validation)."),
 ) -> None:
     """Train the image + noun -> mask segmenter on cluttered renders of the object library's clean stream."""
     from dataclasses import replace
