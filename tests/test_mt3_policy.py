@@ -178,4 +178,3 @@ def test_a_refused_best_match_falls_back_to_the_next_retrieved_demo(tmp_path: Pa
     assert plan.demo_id == box_id and [r[0] for r in plan.extras["refused"]] == [cyl_id]
     trans, rot = _pose_error(plan.T_delta, T_DEMO_BOX @ se3.inverse(T_box_demo))
     assert trans < 0.005 and rot < 2.0, (trans, rot)
-
