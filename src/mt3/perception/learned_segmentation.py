@@ -68,9 +68,9 @@ class LearnedSegmenter:
         prob = torch.sigmoid(F.interpolate(logits[:, None], size=(H, W), mode="bilinear", align_corners=False))
         return prob[0, 0].cpu().numpy()
 
-    def candidates(self, observation: Observation, object_name: str) -> list[np.ndarray]:
+    def candidates(self, observation: Observation, object_name: str, limit: int | None = None) -> list[np.ndarray]:
         """(H, W) bool masks of the objects of that noun (see the class docstring), most probability mass
-        first; SegmentationFailed when there is none."""
+        first, at most `limit` (default max_candidates); SegmentationFailed when there is none."""
         prob = self.probabilities(observation, object_name)
         regions, n = ndimage.label(prob > self.threshold)
         if n == 0:
@@ -84,10 +84,10 @@ class LearnedSegmenter:
             raise SegmentationFailed(f"the {object_name!r} found covers {int(pixels[order[0]])} pixels with depth "
                                      f"(< {self.min_pixels}); it is occluded or out of view")
         keep = [k for k in order if pixels[k] >= self.min_pixels and mass[k] >= self.candidate_share * mass[order[0]]]
-        return [(regions == k + 1) & valid for k in keep[: self.max_candidates]]
+        return [(regions == k + 1) & valid for k in keep[: min(limit or self.max_candidates, self.max_candidates)]]
 
     def segment(self, observation: Observation, object_name: str, prefer: Prefer | None = None) -> np.ndarray:
-        masks = self.candidates(observation, object_name)
+        masks = self.candidates(observation, object_name, limit=None if prefer else 1)
         if prefer is None or len(masks) == 1:
             return masks[0]
         k = int(prefer(masks))
