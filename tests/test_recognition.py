@@ -15,7 +15,7 @@ from mt3.errors import ConfigError, InvalidPointCloud, ModelError, ObjectNotReco
 from mt3.geometry import se3, so3  # noqa: E402
 from mt3.perception.models.pointnet2 import PointNet2Config  # noqa: E402
 from mt3.perception.models.shape_classifier import ShapeClassifier, ShapeClassifierConfig  # noqa: E402
-from mt3.perception.recognition import ShapeRecognizer, horizontal_extent, noun_key  # noqa: E402
+from mt3.perception.recognition import ShapeRecognizer, horizontal_extent, noun_key, width_ratio, widths  # noqa: E402
 from mt3.perception.rgbd import object_points_world  # noqa: E402
 from mt3.perception.training import RecognizerTrainConfig, TrainConfig, train_recognizer, turned  # noqa: E402
 from mt3.policies.mt3 import make_mt3_policy  # noqa: E402
@@ -160,6 +160,37 @@ def test_each_threshold_refuses_just_above_the_measured_value(trained) -> None:
         with pytest.raises(ObjectNotRecognized, match="width"):
             ShapeRecognizer(trained.path, min_similarity=0.0, min_ratio=0.0,
                             max_size_ratio=max(r.size_ratio - 1e-6, 1.0)).check(live, demo, "box")
+
+
+def test_horizontal_extent_of_a_square_footprint_does_not_depend_on_its_yaw() -> None:
+    """A square has no principal axis; the widest span over directions is its diagonal at every yaw."""
+    rng = np.random.default_rng(4)
+    xy = rng.uniform(-0.05, 0.05, size=(6000, 2))
+    extents = [horizontal_extent(np.c_[xy @ so3.rot_z(yaw)[:2, :2].T, rng.uniform(0, 0.02, 6000)])
+               for yaw in np.linspace(0, np.pi / 2, 7)]
+    assert max(extents) / min(extents) < 1.03
+    assert min(extents) > 0.105   # the side's 2nd-98th percentile span is 0.096 m; the diagonal's is longer
+
+
+def _hook_rack(rng: np.random.Generator, peg: bool = True) -> np.ndarray:
+    """(N, 3): a 12 cm square plate 1 cm thick, a 2 cm post 20 cm tall and (peg) a thin peg reaching
+    9 cm out from the post's top half, as a learned mask sees it with or without the peg."""
+    plate = np.c_[rng.uniform(-0.06, 0.06, (3000, 2)), rng.uniform(0, 0.01, 3000)]
+    post = np.c_[rng.uniform(-0.01, 0.01, (800, 2)), rng.uniform(0.01, 0.2, 800)]
+    t = rng.uniform(0, 1, 300)
+    arm = np.c_[0.09 * t, rng.uniform(-0.004, 0.004, 300), 0.1 + 0.08 * t]
+    return np.r_[plate, post, arm] if peg else np.r_[plate, post]
+
+
+def test_width_ratio_survives_a_mask_that_misses_a_thin_upper_part_or_spills_onto_the_table() -> None:
+    rng = np.random.default_rng(5)
+    whole, pegless = _hook_rack(rng), _hook_rack(rng, peg=False)
+    assert horizontal_extent(whole) > 3 * horizontal_extent(pegless)   # above the bottom quarter: post + peg, or post
+    assert width_ratio(widths(whole), widths(pegless)) < 1.15
+    table = np.c_[rng.uniform(-0.12, 0.12, (1200, 2)), np.zeros(1200)]   # a mask spilling onto the table
+    assert width_ratio(widths(whole), widths(np.r_[_hook_rack(rng), table])) < 1.15
+    narrow = _hook_rack(rng) * [0.6, 0.6, 1.0]   # the same shape, 0.6 times as wide
+    assert width_ratio(widths(whole), widths(narrow)) > 1.5
 
 
 def test_horizontal_extent_is_the_long_side_at_any_yaw() -> None:

@@ -10,9 +10,9 @@ yaw turns. Two things are compared:
   the classifier was never trained on, where it reads the posterior as a shape descriptor;
 - the live posterior of the noun relative to the demo object's (`ratio`), when the classifier knows
   the noun: the live object must not be much less of a "mug" than the demo's mug was;
-- the live object's width relative to the demo object's (`size_ratio`, the larger over the smaller,
-  of `horizontal_extent`): two categories of one shape in different sizes (a glue stick and a salt
-  shaker are both plain cylinders) give similar posteriors but not similar widths.
+- the live object's width relative to the demo object's (`size_ratio`, `width_ratio`): two categories
+  of one shape in different sizes (a glue stick and a salt shaker are both plain cylinders) give
+  similar posteriors but not similar widths.
 The first two below their thresholds, or the third above its, raise `ObjectNotRecognized` (a
 `SegmentationFailed`). The defaults (0.4, 0.05 and 1.3) were chosen on development seeds 5 and 6 of
 the quick suite (the README's "Recognition" paragraph).
@@ -35,19 +35,34 @@ from mt3.perception.segmentation import normalise_label
 DEFAULT_RECOGNIZER_PATH = ASSETS / "shape_recognizer.pt"
 
 
-def horizontal_extent(points_world: np.ndarray) -> float:
-    """Width (m) of a world-frame cloud (N, 3): the 2nd-98th percentile span of its x, y projection
-    along that projection's principal axis (yaw-invariant), over the points above the bottom quarter
-    of its height (at least 3 mm up): a mask that spills over the object's outline adds points of the
-    table behind it, all at the bottom, which would otherwise widen it by centimetres."""
+def horizontal_extent(points_world: np.ndarray, bottom: float = 0.25) -> float:
+    """Width (m) of a world-frame cloud (N, 3): the largest 2nd-98th percentile span of its x, y
+    projection over 18 directions 10 degrees apart (yaw-invariant, and steady for a square footprint,
+    whose principal axis is not), over the points above the bottom `bottom` share of its height (at
+    least 3 mm up; all points when fewer than 20 are left)."""
     z = points_world[:, 2]
     lo, hi = np.percentile(z, [1, 99])
-    upper = points_world[z > lo + max(0.25 * (hi - lo), 0.003)]
+    upper = points_world[z > lo + max(bottom * (hi - lo), 0.003)]
     xy = (upper if len(upper) >= 20 else points_world)[:, :2].astype(np.float64)
-    xy = xy - xy.mean(0)
-    axis = np.linalg.eigh(xy.T @ xy)[1][:, -1]
-    lo, hi = np.percentile(xy @ axis, [2, 98])
-    return float(hi - lo)
+    angles = np.arange(18) * (np.pi / 18)
+    spans = np.percentile(xy @ np.stack([np.cos(angles), np.sin(angles)]), [2, 98], axis=0)
+    return float((spans[1] - spans[0]).max())
+
+
+def widths(points_world: np.ndarray) -> np.ndarray:
+    """(2,) the `horizontal_extent` of a world-frame cloud (N, 3) over the points above the bottom quarter
+    of its height, and over all but its bottom 3 mm."""
+    return np.array([horizontal_extent(points_world, 0.25), horizontal_extent(points_world, 0.0)])
+
+
+def width_ratio(widths_a: np.ndarray, widths_b: np.ndarray) -> float:
+    """How much two objects differ in width (>= 1), from their `widths` (2,): the larger over the smaller,
+    the less of the two ways of measuring it. Over the points above the bottom quarter, a mask that spills
+    onto the table behind the object (points at the bottom) does not widen it; over all but the bottom
+    3 mm, a mask that misses a thin upper part (a hook rack's peg, the top of its post) does not narrow it
+    to what is left. Two objects of different sizes differ both ways."""
+    a, b = np.asarray(widths_a, np.float64), np.asarray(widths_b, np.float64)
+    return float((np.maximum(a, b) / np.maximum(np.minimum(a, b), 1e-4)).min())
 
 
 def noun_key(name: str) -> str:
@@ -59,8 +74,7 @@ def noun_key(name: str) -> str:
 class Recognition:
     """One check: the noun asked for; the Bhattacharyya coefficient in [0, 1] of the live and demo
     posteriors; the live and the demo posterior of the noun and their ratio (nan when the classifier
-    does not know the noun); the larger over the smaller of the two objects' `horizontal_extent`
-    (>= 1); the most probable noun of the live and of the demo object."""
+    does not know the noun); the two objects' `width_ratio` (>= 1); the most probable noun of the live and of the demo object."""
 
     noun: str
     similarity: float
@@ -83,7 +97,7 @@ class ShapeRecognizer:
     model: a ShapeClassifier or a weights path (None: the shipped weights, loaded on first use).
     min_similarity, min_ratio, max_size_ratio: the refusal thresholds (see the module docstring;
     max_size_ratio=inf turns the width test off). turns: yaw turns averaged (>= 1). A demo object's
-    posterior and width are cached by `demo_key` (a demo id).
+    posterior and widths are cached by `demo_key` (a demo id).
     """
 
     name = "shape"
@@ -100,7 +114,7 @@ class ShapeRecognizer:
         self.max_size_ratio = float(max_size_ratio)
         self.turns, self.seed = int(turns), int(seed)
         self.device = torch.device(device)
-        self._demo_features: dict[str, tuple[np.ndarray, float]] = {}
+        self._demo_features: dict[str, tuple[np.ndarray, np.ndarray]] = {}   # posterior, widths
         self._classes: list[str] | None = None
 
     @property
@@ -137,15 +151,14 @@ class ShapeRecognizer:
         p_live = self.probabilities(points_live)
         demo = self._demo_features.get(demo_key) if demo_key is not None else None
         if demo is None:
-            demo = self.probabilities(points_demo), horizontal_extent(points_demo)
+            demo = self.probabilities(points_demo), widths(points_demo)
             if demo_key is not None:
                 self._demo_features[demo_key] = demo
-        p_demo, width_demo = demo
-        width_live = horizontal_extent(points_live)
+        p_demo, widths_demo = demo
         classes, key = self.classes, noun_key(noun)
         mine, theirs = ((float(p_live[classes.index(key)]), float(p_demo[classes.index(key)])) if key in classes
                         else (float("nan"), float("nan")))
-        size_ratio = max(width_live, width_demo) / max(min(width_live, width_demo), 1e-4)
+        size_ratio = width_ratio(widths(points_live), widths_demo)
         return Recognition(key, float(np.sqrt(p_live * p_demo).sum()), mine, theirs, mine / max(theirs, 1e-12),
                            size_ratio, classes[int(p_live.argmax())], classes[int(p_demo.argmax())])
 

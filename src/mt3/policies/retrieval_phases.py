@@ -1,6 +1,7 @@
 """The retrieval-based phases (paper, Methods "Retrieval-based alignment and interaction").
 
-`RetrievalStep` runs once per episode: language -> micro skill -> target noun -> segmentation ->
+`RetrievalStep` runs once per episode: language -> micro skill -> target noun -> segmentation (of
+several objects of the noun, the one most like a demo of the skill: `most_like_a_demo`) ->
 live object cloud (world frame) -> geometry embedding -> best demo of that skill -> camera drift check
 of the live scene against that demo's first frame, which corrects the live cloud (when a camera check is
 given) -> shape check of the live object against that demo's (when a recognizer is given).
@@ -82,7 +83,9 @@ class RetrievalStep:
     def run(self, observation: Observation, command: str, plan: Plan) -> Demo:
         """Retrieve the demo for `command` in this scene; raises UnknownSkillError, SegmentationFailed (or
         ObjectNotRecognized), RetrievalFailed."""
+        from mt3.perception.instance_choice import most_like_a_demo
         from mt3.perception.rgbd import object_points_world
+        from mt3.perception.segmentation import segment_with
 
         timings = plan.timings
         t = time.perf_counter()
@@ -93,7 +96,11 @@ class RetrievalStep:
         timings["language"] = time.perf_counter() - t
 
         t = time.perf_counter()
-        mask = self.segmenter.segment(observation, plan.object_name)
+        def best_score(points: np.ndarray) -> float:
+            return self.retriever.rank(match.skill, self.encoder.encode(points), 1)[0][1]
+
+        mask = segment_with(self.segmenter, observation, plan.object_name,
+                            prefer=most_like_a_demo(observation, best_score, self.voxel_size))
         points_live = object_points_world(observation, mask, voxel_size=self.voxel_size)
         plan.points_live_world = points_live
         timings["segment"] = time.perf_counter() - t
