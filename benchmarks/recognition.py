@@ -6,8 +6,10 @@ For each seed, the suite's tasks (quick by default) are built as `mt3 bench` bui
 - clean live clouds: the first frame of each task's evaluation rollouts 0 and 1;
 - wrong-object live clouds: the same scenes under the `wrong-object` fault (movable targets only).
 Masks are the simulator's (privileged, as `mt3 bench --segmenter truth`), or with `--segmenter learned`
-the learned segmenter's, as the bench takes them (a demo's: the candidate nearest its first keyframe;
-a live one's: the most probable; a cloud it cannot find is counted as "not found"). Each live cloud is compared
+the learned segmenter's (a demo's: the candidate nearest its first keyframe, as the bench takes it; a
+live one's: the most probable, where the bench's rollouts take the candidate most like a demo by
+retrieval score; a cloud it cannot find is counted as "not found", and a wrong-object cloud whose mask
+lies on another object of the noun is left out of the wrong-object rate). Each live cloud is compared
 with every demo of its skill and the most similar is kept (retrieval picks by geometry, so this is
 what MT3 compares with when retrieval picks the most similar demo). A clean refusal is a false alarm;
 a wrong-object pass would be an unsafe motion if the rest of MT3 accepted it.

@@ -178,3 +178,22 @@ def test_a_refused_best_match_falls_back_to_the_next_retrieved_demo(tmp_path: Pa
     assert plan.demo_id == box_id and [r[0] for r in plan.extras["refused"]] == [cyl_id]
     trans, rot = _pose_error(plan.T_delta, T_DEMO_BOX @ se3.inverse(T_box_demo))
     assert trans < 0.005 and rot < 2.0, (trans, rot)
+
+
+def test_of_two_objects_of_the_noun_a_rollout_takes_the_one_most_like_a_demo(store: DemoStore) -> None:
+    """The segmenter is surer of a flat box than of the box the demo was recorded with; MT3 retrieves
+    with each and moves to the one whose best demo match scores higher."""
+    T_true = se3.make_4dof(0.03, 0.02, 0.0, np.deg2rad(10.0))
+    flat = (box_object((0.16, 0.16, 0.02), handle=False), se3.make_4dof(0.45, 0.25, 0.0, 0.0))
+    obs = make_observation({"box": (BOX, T_true @ T_DEMO_BOX), "flat": flat, "distractor_0": DISTRACTOR})
+    masks = [obs.masks["flat"], obs.masks["box"]]
+
+    class Both:
+        def segment(self, observation, object_name, prefer=None):
+            return masks[prefer(masks)] if prefer else masks[0]
+
+    plan = make_mt3_policy(store, **components(segmenter=Both(), recognizer="none")).reset(obs, "pick up the box")
+    centre = plan.points_live_world.mean(0)
+    assert np.linalg.norm(centre[:2] - (T_true @ T_DEMO_BOX)[:2, 3]) < 0.05
+    trans, rot = _pose_error(plan.T_delta, T_true)
+    assert trans < 0.006 and rot < 3.0, (trans, rot)
