@@ -16,7 +16,8 @@ a wrong-object pass would be an unsafe motion if the rest of MT3 accepted it.
 
 Prints, per seed, the refusal rates at the shipped thresholds and on a grid of thresholds.
 
-Run: MUJOCO_GL=egl .venv/bin/python benchmarks/recognition.py [--suite quick] [--seeds 1 2] [--segmenter learned] < /dev/null
+Run: MUJOCO_GL=egl .venv/bin/python benchmarks/recognition.py [--suite quick] [--seeds 1 2]
+     [--segmenter learned] < /dev/null
 """
 from __future__ import annotations
 
@@ -106,8 +107,9 @@ def live_rows(suite: TaskSuite, demos: dict, recognizer: ShapeRecognizer, segmen
                     r = recognizer.recognise(cloud, demo, task.target, demo_key=f"{task.skill.name}/{i}")
                     if best is None or r.similarity > best.similarity:
                         best = r
-                rows.append({"wrong": fault is not None, "found": True, "on_target": on_target, "similarity": best.similarity, "ratio": best.ratio,
-                             "size_ratio": best.size_ratio, "noun": noun_key(task.target), "looks_like": best.live_best})
+                rows.append({"wrong": fault is not None, "found": True, "on_target": on_target,
+                             "similarity": best.similarity, "ratio": best.ratio, "size_ratio": best.size_ratio,
+                             "noun": noun_key(task.target), "looks_like": best.live_best})
     return rows
 
 
@@ -144,7 +146,8 @@ def main() -> None:
         clean, wrong = [r for r in rows if not r["wrong"]], [r for r in rows if r["wrong"]]
         rate = lambda rs, s, q, z: sum(refused(r, s, q, z) for r in rs) / max(len(rs), 1)  # noqa: E731
         shipped = (recognizer.min_similarity, recognizer.min_ratio, recognizer.max_size_ratio)
-        print(f"| {seed} | {len(clean)} | {len(wrong)} | {lost[0]}, {lost[1]} | {elsewhere} | {rate(clean, *shipped):.3f} | {rate(wrong, *shipped):.3f} "
+        print(f"| {seed} | {len(clean)} | {len(wrong)} | {lost[0]}, {lost[1]} | {elsewhere} | "
+              f"{rate(clean, *shipped):.3f} | {rate(wrong, *shipped):.3f} "
               f"| {time.perf_counter() - t:.0f} |")
     print("\nGrid (all seeds pooled): min_similarity, min_ratio, max_size_ratio -> clean refused, wrong refused")
     rows = [r for rs in per_seed.values() for r in rs]

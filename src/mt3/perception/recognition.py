@@ -74,7 +74,8 @@ def noun_key(name: str) -> str:
 class Recognition:
     """One check: the noun asked for; the Bhattacharyya coefficient in [0, 1] of the live and demo
     posteriors; the live and the demo posterior of the noun and their ratio (nan when the classifier
-    does not know the noun); the two objects' `width_ratio` (>= 1); the most probable noun of the live and of the demo object."""
+    does not know the noun); the two objects' `width_ratio` (>= 1); the most probable noun of the live
+    and of the demo object."""
 
     noun: str
     similarity: float

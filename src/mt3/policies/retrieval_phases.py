@@ -96,6 +96,7 @@ class RetrievalStep:
         timings["language"] = time.perf_counter() - t
 
         t = time.perf_counter()
+
         def best_score(points: np.ndarray) -> float:
             return self.retriever.rank(match.skill, self.encoder.encode(points), 1)[0][1]
 
