@@ -22,6 +22,7 @@ Run: MUJOCO_GL=egl .venv/bin/python benchmarks/recognition.py [--suite quick] [-
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import mt3  # noqa: F401  (first: it makes rendering headless before mujoco is imported)
@@ -34,7 +35,6 @@ from mt3.perception.learned_segmentation import LearnedSegmenter
 from mt3.perception.recognition import ShapeRecognizer, noun_key
 from mt3.perception.rgbd import object_points_world
 from mt3.perception.segmentation import segment_with
-from mt3.robot.protocol import Observation
 from mt3.tasks.demonstrator import demo_scene, world_keyframes
 from mt3.tasks.suite import TaskSuite, suite_config
 
@@ -51,8 +51,7 @@ def first_cloud(episode, label: str, segmenter=None, near: np.ndarray | None = N
             truth = mask
         else:
             truth = obs.masks.get(label, np.zeros(obs.depth.shape, bool))
-            pixels = Observation(rgb=obs.rgb, depth=obs.depth, K=obs.K, T_world_cam=obs.T_world_cam,
-                                 T_world_ee=obs.T_world_ee, gripper=obs.gripper)   # no masks
+            pixels = dataclasses.replace(obs, masks={})   # what a segmenter may look at
             try:
                 mask = (segment_with(segmenter, pixels, label) if near is None
                         else segment_near(segmenter, pixels, label, near))
