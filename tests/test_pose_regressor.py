@@ -223,3 +223,42 @@ def test_learned_estimator_falls_back_to_registration_when_its_proposals_fail():
     assert np.abs(result.T_delta[:3, 3] - T[:3, 3]).max() < 5e-3
     with pytest.raises(RegistrationFailed):
         OffBy90(model, LearnedPoseConfig(fallback=False)).estimate(demo, live)
+
+
+def test_learned_estimator_takes_the_first_hypothesis_that_fits_and_caps_the_clouds():
+    """A first hypothesis that overlaps well is taken without refining the second; a poor first one
+    (90 deg off) gets the second refined, which wins. GICP sees at most ``max_points`` per cloud."""
+    from mt3.perception.learned import LearnedPoseConfig, LearnedPoseEstimator
+    from mt3.perception.pose import RegistrationConfig
+
+    rng = np.random.default_rng(6)
+    demo = (l_shape(rng, 3000) + [0.55, 0.05, -0.1]).astype(np.float32)
+    T = np.eye(4)
+    T[:3, :3] = rotz(2.2)
+    T[:3, 3] = [0.6, -0.1, -0.1] - rotz(2.2) @ [0.55, 0.05, -0.1]
+    live = (demo @ T[:3, :3].T + T[:3, 3]).astype(np.float32)
+    wrong = T.copy()
+    wrong[:3, :3] = rotz(2.2 + math.pi / 2)
+    wrong[:3, 3] = live.mean(0) - wrong[:3, :3] @ demo.mean(0)
+
+    class Scripted(LearnedPoseEstimator):
+        order: tuple = ()
+        refined: list = []
+
+        def regress(self, points_demo_world, points_live_world, k=None):
+            return np.stack(self.order)
+
+        def refine(self, init, src_o3d, tgt_o3d, center):
+            self.refined.append((len(src_o3d.points), len(tgt_o3d.points)))
+            return super().refine(init, src_o3d, tgt_o3d, center)
+
+    model = PoseRegressor(PoseRegressorConfig(**TINY))
+    est = Scripted(model, LearnedPoseConfig(registration=RegistrationConfig(max_points=300)))
+    est.order, est.refined = (T, wrong), []
+    first = est.estimate(demo, live)
+    assert len(est.refined) == 1 and first.fitness > 0.9 and first.source == "learned"
+    assert max(max(n) for n in est.refined) <= 300
+    est.order, est.refined = (wrong, T), []
+    second = est.estimate(demo, live)
+    assert len(est.refined) == 2 and second.source == "learned"
+    assert np.abs(second.T_delta[:3, 3] - T[:3, 3]).max() < 5e-3

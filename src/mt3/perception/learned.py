@@ -83,9 +83,12 @@ class LearnedPoseConfig:
     the same clouds and the better-overlapping answer is checked, so the estimator refuses no more
     often than registration alone (the regressor has seen few viewpoints). ``fallback_below``: the
     search also runs when the best overlap is below this fitness (though above the refusal
-    threshold), where a wrong proposal can still pass the check."""
+    threshold), where a wrong proposal can still pass the check. ``accept_fitness``: the hypotheses are
+    refined in order of probability, and the first whose overlap reaches this fitness (within the RMSE
+    bound) is taken without refining the rest. Both clouds are capped to ``registration.max_points``."""
 
     n_hypotheses: int = 2
+    accept_fitness: float = 0.8
     max_yaw_correction_deg: float = 10.0
     registration: RegistrationConfig = field(default_factory=RegistrationConfig)
     fallback: bool = True
@@ -142,7 +145,8 @@ class LearnedPoseEstimator:
         the registration thresholds. The estimate's ``source`` says which one answered."""
         rc = self.config.registration
         t0 = time.perf_counter()
-        center, src, tgt = registration_inputs(points_demo_world, points_live_world, rotation_center, rc.voxel_size)
+        center, src, tgt = registration_inputs(points_demo_world, points_live_world, rotation_center, rc.voxel_size,
+                                               rc.max_points, rc.seed)
         src_o3d, tgt_o3d = registration.prepare(src), registration.prepare(tgt)
         best: tuple[float, float, np.ndarray] | None = None
         for init in self.regress(points_demo_world, points_live_world):
@@ -150,6 +154,8 @@ class LearnedPoseEstimator:
             fit, rmse = registration.symmetric_overlap(src, tgt, T, rc.fitness_distance)
             if best is None or (fit, -rmse) > (best[0], -best[1]):
                 best = (fit, rmse, T)
+            if best[0] >= self.config.accept_fitness and best[1] <= rc.max_inlier_rmse:
+                break
         fit, rmse, T_delta = best  # type: ignore[misc]
         fell_back = False
         doubtful = fit < max(rc.min_fitness, self.config.fallback_below) or rmse > rc.max_inlier_rmse
