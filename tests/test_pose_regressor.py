@@ -262,3 +262,8 @@ def test_learned_estimator_takes_the_first_hypothesis_that_fits_and_caps_the_clo
     second = est.estimate(demo, live)
     assert len(est.refined) == 2 and second.source == "learned"
     assert np.abs(second.T_delta[:3, 3] - T[:3, 3]).max() < 5e-3
+    import pytest
+
+    from mt3.errors import ConfigError
+    with pytest.raises(ConfigError, match="accept_fitness"):
+        LearnedPoseConfig(accept_fitness=float("nan"))

@@ -97,9 +97,10 @@ class LearnedPoseConfig:
 
     def __post_init__(self) -> None:
         plain_fields(self)
-        if self.n_hypotheses < 1 or not self.max_yaw_correction_deg >= 0:
-            raise ConfigError(f"n_hypotheses must be >= 1 and max_yaw_correction_deg >= 0, got "
-                              f"{self.n_hypotheses}, {self.max_yaw_correction_deg}")
+        if self.n_hypotheses < 1 or not self.max_yaw_correction_deg >= 0 or not self.accept_fitness >= 0:
+            raise ConfigError(f"n_hypotheses must be >= 1, max_yaw_correction_deg >= 0 and accept_fitness >= 0 "
+                              f"(above 1: every hypothesis is refined), got {self.n_hypotheses}, "
+                              f"{self.max_yaw_correction_deg}, {self.accept_fitness}")
 
 
 class LearnedPoseEstimator:
