@@ -19,8 +19,8 @@ from mt3.geometry import pointcloud, registration, se3, symmetry
 from mt3.perception.encoders import ENCODERS
 from mt3.perception.models.occupancy import OccupancyEncoder
 from mt3.perception.models.pose_regressor import PoseRegressor
-from mt3.perception.pose import (PoseEstimate, RegistrationConfig, RegistrationPoseEstimator, confident_overlap,
-                                 registration_inputs)
+from mt3.perception.pose import (PoseEstimate, RegistrationConfig, RegistrationPoseEstimator, capped,
+                                 confident_overlap, registration_inputs)
 
 ASSETS = Path(__file__).resolve().parent.parent / "assets"
 DEFAULT_ENCODER_PATH = ASSETS / "geometry_encoder.pt"
@@ -85,7 +85,8 @@ class LearnedPoseConfig:
     search also runs when the best overlap is below this fitness (though above the refusal
     threshold), where a wrong proposal can still pass the check. ``accept_fitness``: the hypotheses are
     refined in order of probability, and the first whose overlap reaches this fitness (within the RMSE
-    bound) is taken without refining the rest. Both clouds are capped to ``registration.max_points``."""
+    bound) is taken without refining the rest. GICP sees at most ``registration.max_points`` of each
+    cloud; the overlap is measured on all of their voxels."""
 
     n_hypotheses: int = 2
     accept_fitness: float = 0.8
@@ -146,9 +147,9 @@ class LearnedPoseEstimator:
         the registration thresholds. The estimate's ``source`` says which one answered."""
         rc = self.config.registration
         t0 = time.perf_counter()
-        center, src, tgt = registration_inputs(points_demo_world, points_live_world, rotation_center, rc.voxel_size,
-                                               rc.max_points, rc.seed)
-        src_o3d, tgt_o3d = registration.prepare(src), registration.prepare(tgt)
+        center, src, tgt = registration_inputs(points_demo_world, points_live_world, rotation_center, rc.voxel_size)
+        rng = np.random.default_rng(rc.seed)  # GICP on at most max_points each; the overlap on all of them
+        src_o3d, tgt_o3d = (registration.prepare(capped(p, rc.max_points, rng)) for p in (src, tgt))
         best: tuple[float, float, np.ndarray] | None = None
         for init in self.regress(points_demo_world, points_live_world):
             T = self.refine(init, src_o3d, tgt_o3d, center)

@@ -131,9 +131,15 @@ def registration_inputs(points_demo_world: np.ndarray, points_live_world: np.nda
             "check the segmentation mask", fitness=0.0, inlier_rmse=float("inf"))
     if max_points is not None:
         rng = np.random.default_rng(seed)
-        src, tgt = (p[np.sort(rng.choice(len(p), max_points, replace=False))] if len(p) > max_points else p
-                    for p in (src, tgt))
+        src, tgt = capped(src, max_points, rng), capped(tgt, max_points, rng)
     return center, src, tgt
+
+
+def capped(points: np.ndarray, max_points: int, rng: np.random.Generator) -> np.ndarray:
+    """At most `max_points` of a cloud (N, 3): a random subset drawn from `rng`, in the cloud's order."""
+    if len(points) <= max_points:
+        return points
+    return points[np.sort(rng.choice(len(points), max_points, replace=False))]
 
 
 def _invalid_center(name: str, problem: str) -> InvalidPointCloud:
