@@ -131,6 +131,16 @@ def test_tiny_regressor_overfits_one_batch(tmp_path):
         assert torch.equal(loaded.hypotheses(demo, live, k=3)[0], hyp)
 
 
+def l_shape_pair(rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(demo (3000, 3) float32, live (3000, 3) float32, T_delta (4, 4)): an L-shaped object at
+    (0.55, 0.05, -0.1) m, turned 2.2 rad about z and moved to (0.6, -0.1, -0.1) m."""
+    demo = (l_shape(rng, 3000) + [0.55, 0.05, -0.1]).astype(np.float32)
+    T = np.eye(4)
+    T[:3, :3] = rotz(2.2)
+    T[:3, 3] = [0.6, -0.1, -0.1] - rotz(2.2) @ [0.55, 0.05, -0.1]
+    return demo, (demo @ T[:3, :3].T + T[:3, 3]).astype(np.float32), T
+
+
 def test_learned_estimator_refines_hypotheses_with_gicp():
     """With every yaw bin as a hypothesis, GICP from the nearest bin recovers a known 4-DoF transform."""
     import pytest
@@ -139,12 +149,7 @@ def test_learned_estimator_refines_hypotheses_with_gicp():
     from mt3.perception.learned import LearnedPoseConfig, LearnedPoseEstimator
 
     rng = np.random.default_rng(3)
-    obj = l_shape(rng, 3000).astype(np.float32)
-    demo = obj + np.array([0.55, 0.05, -0.1], np.float32)
-    T = np.eye(4)
-    T[:3, :3] = rotz(2.2)
-    T[:3, 3] = [0.6, -0.1, -0.1] - rotz(2.2) @ [0.55, 0.05, -0.1]
-    live = (demo @ T[:3, :3].T + T[:3, 3]).astype(np.float32)
+    demo, live, T = l_shape_pair(rng)
     cfg = PoseRegressorConfig(**TINY)
     est = LearnedPoseEstimator(PoseRegressor(cfg), LearnedPoseConfig(n_hypotheses=12))
     result = est.estimate(demo, live)
@@ -212,11 +217,7 @@ def test_learned_estimator_falls_back_to_registration_when_its_proposals_fail():
             return init[None]
 
     rng = np.random.default_rng(5)
-    demo = (l_shape(rng, 3000) + [0.55, 0.05, -0.1]).astype(np.float32)
-    T = np.eye(4)
-    T[:3, :3] = rotz(2.2)
-    T[:3, 3] = [0.6, -0.1, -0.1] - rotz(2.2) @ [0.55, 0.05, -0.1]
-    live = (demo @ T[:3, :3].T + T[:3, 3]).astype(np.float32)
+    demo, live, T = l_shape_pair(rng)
     model = PoseRegressor(PoseRegressorConfig(**TINY))
     result = OffBy90(model).estimate(demo, live)
     assert result.source == "registration" and result.fitness > 0.9
@@ -232,11 +233,7 @@ def test_learned_estimator_takes_the_first_hypothesis_that_fits_and_caps_the_clo
     from mt3.perception.pose import RegistrationConfig
 
     rng = np.random.default_rng(6)
-    demo = (l_shape(rng, 3000) + [0.55, 0.05, -0.1]).astype(np.float32)
-    T = np.eye(4)
-    T[:3, :3] = rotz(2.2)
-    T[:3, 3] = [0.6, -0.1, -0.1] - rotz(2.2) @ [0.55, 0.05, -0.1]
-    live = (demo @ T[:3, :3].T + T[:3, 3]).astype(np.float32)
+    demo, live, T = l_shape_pair(rng)
     wrong = T.copy()
     wrong[:3, :3] = rotz(2.2 + math.pi / 2)
     wrong[:3, 3] = live.mean(0) - wrong[:3, :3] @ demo.mean(0)
