@@ -25,7 +25,7 @@ def _cases():
     return [
         (RegistrationConfig, dict(voxel_size=np.float32(0.004), n_yaw_hypotheses=np.int64(12))),
         (LearnedPoseConfig, dict(n_hypotheses=np.int64(2), max_yaw_correction_deg=np.float32(8),
-                                 accept_fitness=np.float32(0.8))),
+                                 accept_fitness=np.float32(0.8), gicp_max_points=np.int64(1024))),
         (BCConfig, dict(steps=np.int64(10), lr=np.float32(1e-3), start_lo=np.array([0.4, -0.4, 0.1]),
                         start_hi=np.array([0.7, 0.4, 0.9]))),
         (SuiteConfig, dict(seed=np.int64(1), yaw_range_deg=np.float64(30), n_instances=np.int64(3))),

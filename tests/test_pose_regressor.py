@@ -226,11 +226,11 @@ def test_learned_estimator_falls_back_to_registration_when_its_proposals_fail():
         OffBy90(model, LearnedPoseConfig(fallback=False)).estimate(demo, live)
 
 
-def test_learned_estimator_takes_the_first_hypothesis_that_fits_and_caps_the_clouds():
-    """A first hypothesis that overlaps well is taken without refining the second; a poor first one
-    (90 deg off) gets the second refined, which wins. GICP sees at most ``max_points`` per cloud."""
+def test_learned_estimator_speed_ups_take_the_first_hypothesis_that_fits_and_cap_the_clouds():
+    """With accept_fitness, a first hypothesis that overlaps well is taken without refining the second;
+    a poor first one (90 deg off) gets the second refined, which wins. With gicp_max_points, GICP sees at
+    most that many points per cloud. By default both hypotheses are refined and GICP sees every voxel."""
     from mt3.perception.learned import LearnedPoseConfig, LearnedPoseEstimator
-    from mt3.perception.pose import RegistrationConfig
 
     rng = np.random.default_rng(6)
     demo, live, T = l_shape_pair(rng)
@@ -250,7 +250,11 @@ def test_learned_estimator_takes_the_first_hypothesis_that_fits_and_caps_the_clo
             return super().refine(init, src_o3d, tgt_o3d, center)
 
     model = PoseRegressor(PoseRegressorConfig(**TINY))
-    est = Scripted(model, LearnedPoseConfig(registration=RegistrationConfig(max_points=300)))
+    default = Scripted(model)
+    default.order, default.refined = (T, wrong), []
+    assert default.estimate(demo, live).fitness > 0.9 and len(default.refined) == 2
+    assert min(min(n) for n in default.refined) > 300
+    est = Scripted(model, LearnedPoseConfig(gicp_max_points=300, accept_fitness=0.8))
     est.order, est.refined = (T, wrong), []
     first = est.estimate(demo, live)
     assert len(est.refined) == 1 and first.fitness > 0.9 and first.source == "learned"
@@ -264,3 +268,5 @@ def test_learned_estimator_takes_the_first_hypothesis_that_fits_and_caps_the_clo
     from mt3.errors import ConfigError
     with pytest.raises(ConfigError, match="accept_fitness"):
         LearnedPoseConfig(accept_fitness=float("nan"))
+    with pytest.raises(ConfigError, match="gicp_max_points"):
+        LearnedPoseConfig(gicp_max_points=0)

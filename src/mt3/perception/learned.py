@@ -83,13 +83,18 @@ class LearnedPoseConfig:
     the same clouds and the better-overlapping answer is checked, so the estimator refuses no more
     often than registration alone (the regressor has seen few viewpoints). ``fallback_below``: the
     search also runs when the best overlap is below this fitness (though above the refusal
-    threshold), where a wrong proposal can still pass the check. ``accept_fitness``: the hypotheses are
-    refined in order of probability, and the first whose overlap reaches this fitness (within the RMSE
-    bound) is taken without refining the rest. GICP sees at most ``registration.max_points`` of each
-    cloud; the overlap is measured on all of their voxels."""
+    threshold), where a wrong proposal can still pass the check.
+
+    Two speed-ups, off by default (the README's *Learned perception* measures them): ``gicp_max_points``
+    caps each cloud GICP sees to a fixed random subset (the overlap is still measured on every voxel);
+    with ``accept_fitness`` the hypotheses are refined in order of probability and the first whose
+    overlap reaches that fitness (within the RMSE bound) is taken without refining the rest. Together
+    (1024, 0.8) they halve the time in shifted worlds, but a near-symmetric object (a cloth, a zipper
+    pouch) then loses the better-fitting of its two hypotheses: 7 fewer quick-suite successes in 558."""
 
     n_hypotheses: int = 2
-    accept_fitness: float = 0.8
+    gicp_max_points: int | None = None
+    accept_fitness: float | None = None
     max_yaw_correction_deg: float = 10.0
     registration: RegistrationConfig = field(default_factory=RegistrationConfig)
     fallback: bool = True
@@ -98,10 +103,12 @@ class LearnedPoseConfig:
 
     def __post_init__(self) -> None:
         plain_fields(self)
-        if self.n_hypotheses < 1 or not self.max_yaw_correction_deg >= 0 or not self.accept_fitness >= 0:
-            raise ConfigError(f"n_hypotheses must be >= 1, max_yaw_correction_deg >= 0 and accept_fitness >= 0 "
-                              f"(above 1: every hypothesis is refined), got {self.n_hypotheses}, "
-                              f"{self.max_yaw_correction_deg}, {self.accept_fitness}")
+        if (self.n_hypotheses < 1 or not self.max_yaw_correction_deg >= 0
+                or not (self.accept_fitness is None or self.accept_fitness >= 0)
+                or not (self.gicp_max_points is None or self.gicp_max_points >= 10)):
+            raise ConfigError(f"n_hypotheses must be >= 1, max_yaw_correction_deg >= 0, accept_fitness None or "
+                              f">= 0 and gicp_max_points None or >= 10, got {self.n_hypotheses}, "
+                              f"{self.max_yaw_correction_deg}, {self.accept_fitness}, {self.gicp_max_points}")
 
 
 class LearnedPoseEstimator:
@@ -148,15 +155,16 @@ class LearnedPoseEstimator:
         rc = self.config.registration
         t0 = time.perf_counter()
         center, src, tgt = registration_inputs(points_demo_world, points_live_world, rotation_center, rc.voxel_size)
-        rng = np.random.default_rng(rc.seed)  # GICP on at most max_points each; the overlap on all of them
-        src_o3d, tgt_o3d = (registration.prepare(capped(p, rc.max_points, rng)) for p in (src, tgt))
+        rng = np.random.default_rng(rc.seed)  # GICP on at most gicp_max_points each; the overlap on all of them
+        src_o3d, tgt_o3d = (registration.prepare(capped(p, self.config.gicp_max_points, rng)) for p in (src, tgt))
         best: tuple[float, float, np.ndarray] | None = None
         for init in self.regress(points_demo_world, points_live_world):
             T = self.refine(init, src_o3d, tgt_o3d, center)
             fit, rmse = registration.symmetric_overlap(src, tgt, T, rc.fitness_distance)
             if best is None or (fit, -rmse) > (best[0], -best[1]):
                 best = (fit, rmse, T)
-            if best[0] >= self.config.accept_fitness and best[1] <= rc.max_inlier_rmse:
+            accept = self.config.accept_fitness
+            if accept is not None and best[0] >= accept and best[1] <= rc.max_inlier_rmse:
                 break
         fit, rmse, T_delta = best  # type: ignore[misc]
         fell_back = False

@@ -135,9 +135,9 @@ def registration_inputs(points_demo_world: np.ndarray, points_live_world: np.nda
     return center, src, tgt
 
 
-def capped(points: np.ndarray, max_points: int, rng: np.random.Generator) -> np.ndarray:
-    """At most `max_points` of a cloud (N, 3): a random subset drawn from `rng`, in the cloud's order."""
-    if len(points) <= max_points:
+def capped(points: np.ndarray, max_points: int | None, rng: np.random.Generator) -> np.ndarray:
+    """At most `max_points` (None: all) of a cloud (N, 3): a random subset drawn from `rng`, in the cloud's order."""
+    if max_points is None or len(points) <= max_points:
         return points
     return points[np.sort(rng.choice(len(points), max_points, replace=False))]
 
