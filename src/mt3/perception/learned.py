@@ -158,12 +158,12 @@ class LearnedPoseEstimator:
         rng = np.random.default_rng(rc.seed)  # GICP on at most gicp_max_points each; the overlap on all of them
         src_o3d, tgt_o3d = (registration.prepare(capped(p, self.config.gicp_max_points, rng)) for p in (src, tgt))
         best: tuple[float, float, np.ndarray] | None = None
+        accept = self.config.accept_fitness
         for init in self.regress(points_demo_world, points_live_world):
             T = self.refine(init, src_o3d, tgt_o3d, center)
             fit, rmse = registration.symmetric_overlap(src, tgt, T, rc.fitness_distance)
             if best is None or (fit, -rmse) > (best[0], -best[1]):
                 best = (fit, rmse, T)
-            accept = self.config.accept_fitness
             if accept is not None and best[0] >= accept and best[1] <= rc.max_inlier_rmse:
                 break
         fit, rmse, T_delta = best  # type: ignore[misc]
