@@ -25,13 +25,11 @@ from typing import Callable
 import mujoco
 import numpy as np
 from scipy import ndimage
-from scipy.spatial import ConvexHull
 
 from mt3.config import plain_fields
 from mt3.errors import ConfigError, SimError
 from mt3.geometry import pointcloud
-from mt3.geometry.symmetry import yaw_symmetry_order
-from mt3.sim import assets, objects
+from mt3.sim import assets, objects, surface
 from mt3.geometry import se3
 from mt3.sim.camera import CameraConfig, CameraRenderer, DepthNoise, mujoco_camera_quat_wxyz
 from mt3.sim.objects.base import TRAINING_SEED
@@ -324,8 +322,7 @@ class _ObjectScene:
         self.geoms = np.array([g for g in range(self.model.ngeom) if root[self.model.geom_bodyid[g]] == self.body])
         if self.geoms.size == 0:
             raise SimError(f"object {source.id} has no geoms to render")
-        self.hulls = {int(g): _mesh_hull(self.model, g) for g in self.geoms
-                      if self.model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH}
+        self.hulls = surface.mesh_hulls(self.model, self.geoms)
         mujoco.mj_forward(self.model, self.data)
         self.z_lift = TABLE_HEIGHT - self.scene_aabb()[0][2]  # put the lowest point on the table
         self.radius = float(np.max(np.abs(self.scene_aabb()[:, :2])))
@@ -360,43 +357,21 @@ class _ObjectScene:
 
     def scene_aabb(self) -> np.ndarray:
         """(2, 3) lo/hi corners of the object's geoms in the world frame at the current pose."""
-        corners = []
-        signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
-        for g in self.geoms:
-            c, h = self.model.geom_aabb[g, :3], self.model.geom_aabb[g, 3:]
-            R = self.data.geom_xmat[g].reshape(3, 3)
-            corners.append((c + signs * h) @ R.T + self.data.geom_xpos[g])
-        allc = np.concatenate(corners)
-        return np.stack([allc.min(0), allc.max(0)])
+        return surface.aabb(self.model, self.data, self.geoms, np.eye(4))
 
     def inside(self, points_world: np.ndarray) -> np.ndarray:
         """(N,) bool: point inside any object geom (meshes by their convex hull)."""
-        out = np.zeros(len(points_world), dtype=bool)
-        for g in self.geoms:
-            R = self.data.geom_xmat[g].reshape(3, 3)
-            local = (points_world - self.data.geom_xpos[g]) @ R
-            out |= _inside_geom(int(self.model.geom_type[g]), self.model.geom_size[g], local, self.hulls.get(int(g)))
-        return out
+        return surface.inside(self.model, self.data, self.geoms, self.hulls, points_world)
 
     def surface_obj(self, spacing_m: float = 0.002) -> np.ndarray:
-        """Dense sample (N, 3) of the object's surface in its own frame: the boundary cells of a
-        ``spacing_m`` occupancy grid (meshes by their convex hull)."""
+        """Dense sample (N, 3) of the object's surface in its own frame (`mt3.sim.surface.surface_sample`)."""
         self.set_pose(np.eye(4))
-        box = self.scene_aabb()
-        axes = [np.arange(lo - spacing_m, hi + 2 * spacing_m, spacing_m) for lo, hi in zip(box[0], box[1])]
-        grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1)
-        inside = self.inside(grid.reshape(-1, 3)).reshape(grid.shape[:3])
-        return grid[inside & ~ndimage.binary_erosion(inside)]
+        return surface.surface_sample(self.model, self.data, self.geoms, self.hulls, np.eye(4), spacing_m)
 
     def symmetry_order(self, tolerance_m: float) -> int:
-        """Yaw-symmetry order of the object about its z axis (0 = any yaw, 1 = none). Thin parts (a
-        card) need a finer grid than 2 mm; an object whose surface cannot be sampled counts as
-        asymmetric (order 1: only the true yaw is right)."""
-        for spacing in (0.002, 0.001, 0.0005):
-            surface = self.surface_obj(spacing)
-            if len(surface) >= 8:
-                return yaw_symmetry_order(surface, tolerance_m)
-        return 1
+        """Yaw-symmetry order of the object about its z axis (0 = any yaw, 1 = none; `mt3.sim.surface`)."""
+        self.set_pose(np.eye(4))
+        return surface.symmetry_order(self.model, self.data, self.geoms, self.hulls, np.eye(4), tolerance_m)
 
     def random_pose(self, rng: np.random.Generator, yaw: float | None = None) -> np.ndarray:
         """T_scene_obj (4, 4) on the table at a random xy the camera sees (random yaw unless given)."""
@@ -502,29 +477,3 @@ def _noisy_mask(mask: np.ndarray, config: PerceptionDataConfig, rng: np.random.G
         eroded = ndimage.binary_erosion(mask, iterations=-k)
         mask = eroded if eroded.sum() >= config.min_points else mask
     return mask & (rng.random(mask.shape) >= config.pixel_dropout)
-
-
-def _mesh_hull(model: mujoco.MjModel, g: int) -> np.ndarray:
-    """Half-space equations (F, 4) of the convex hull of mesh geom g (mesh frame == geom frame)."""
-    m = model.geom_dataid[g]
-    adr, num = model.mesh_vertadr[m], model.mesh_vertnum[m]
-    return ConvexHull(model.mesh_vert[adr:adr + num].astype(np.float64)).equations
-
-
-def _inside_geom(gtype: int, size: np.ndarray, p: np.ndarray, hull: np.ndarray | None) -> np.ndarray:
-    """Points p (N, 3) in the geom frame inside a MuJoCo primitive (or mesh hull)."""
-    G = mujoco.mjtGeom
-    if gtype == G.mjGEOM_BOX:
-        return np.all(np.abs(p) <= size, axis=1)
-    if gtype == G.mjGEOM_SPHERE:
-        return np.linalg.norm(p, axis=1) <= size[0]
-    if gtype == G.mjGEOM_CYLINDER:
-        return (np.hypot(p[:, 0], p[:, 1]) <= size[0]) & (np.abs(p[:, 2]) <= size[1])
-    if gtype == G.mjGEOM_CAPSULE:
-        z = np.clip(p[:, 2], -size[1], size[1])
-        return np.linalg.norm(p - np.stack([0 * z, 0 * z, z], 1), axis=1) <= size[0]
-    if gtype == G.mjGEOM_ELLIPSOID:
-        return np.sum((p / size) ** 2, axis=1) <= 1.0
-    if gtype == G.mjGEOM_MESH and hull is not None:
-        return np.all(p @ hull[:, :3].T + hull[:, 3] <= 1e-9, axis=1)
-    return np.zeros(len(p), dtype=bool)

@@ -12,7 +12,7 @@ import numpy as np
 
 from mt3.errors import SimError
 from mt3.robot.protocol import Observation
-from mt3.sim import assets
+from mt3.sim import assets, surface
 from mt3.sim.camera import T_MJCAM_CVCAM, CameraConfig, CameraRenderer, DepthNoise
 from mt3.sim.scene import (DISTRACTOR_GROUP, HEAD_CAMERA, TABLE_HEIGHT, TASK_SPACE_HEIGHT,
                            TASK_SPACE_XY_HI, TASK_SPACE_XY_LO, SceneConfig, SceneObject, build_spec,
@@ -186,6 +186,17 @@ class SimWorld:
         if name not in self.objects:
             raise SimError(f"no object labelled {name!r}; objects: {self.labels}")
         return self.body_pose(name)
+
+    def symmetry_order(self, name: str, tolerance_m: float = 0.004) -> int:
+        """Ground truth: the yaw-symmetry order of object `name` about the z axis of its pose (0 = any
+        yaw, 1 = none; `mt3.sim.surface.symmetry_order`, over its body's geoms and their children's,
+        on a grid of at most about a million cells)."""
+        pose = self.object_pose(name)
+        geoms = np.flatnonzero(self.model.body_rootid[self.model.geom_bodyid] == self._object_body[name])
+        if geoms.size == 0:   # nothing to sample: only the true yaw counts
+            return 1
+        return surface.symmetry_order(self.model, self.data, geoms, surface.mesh_hulls(self.model, geoms), pose,
+                                      tolerance_m, max_cells=1e6)
 
     def set_object_pose(self, name: str, T_world_obj: np.ndarray) -> None:
         """Move an object (free: its freejoint, velocities zeroed; welded: the model body pose)."""
