@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from mt3.eval.rollout import Rollout
-from mt3.geometry import se3
+from mt3.geometry import se3, so3, symmetry
 from mt3.perception.segmentation import segment_with
 
 STAGES = ("retrieval", "segmentation", "pose estimation", "planning", "safety", "execution")
@@ -17,12 +17,14 @@ STAGES = ("retrieval", "segmentation", "pose estimation", "planning", "safety", 
 
 @dataclass(frozen=True)
 class Truth:
-    """Ground truth of one scene: the target's micro skill, category, instance and pose (world)."""
+    """Ground truth of one scene: the target's micro skill, category, instance, pose (world) and
+    yaw-symmetry order about its z axis (0 = any yaw, 1 = none: `mt3.sim.world.SimWorld.symmetry_order`)."""
 
     skill: str
     category: str
     instance: str
     T_world_obj: np.ndarray  # (4, 4)
+    symmetry_order: int = 1
 
 
 @dataclass(frozen=True)
@@ -59,16 +61,22 @@ class Attribution:
 def alignment_error(
     T_world_ee_align: np.ndarray, T_world_ee_demo0: np.ndarray, demo_truth: Truth, live_truth: Truth
 ) -> tuple[float, float]:
-    """Distance (m, deg) from the policy's alignment pose to the one the true object motion implies.
+    """Distance (m, deg) from the policy's alignment pose to the nearest one a true object motion implies.
 
-    True transfer: T_delta = T_world_obj_live @ inv(T_world_obj_demo); target = T_delta @ T_world_ee_demo0.
+    True transfer: T_delta = T_world_obj_live @ Rz(s) @ inv(T_world_obj_demo), target = T_delta @
+    T_world_ee_demo0, for every turn s under which the live object looks the same (its
+    `symmetry_order`; s = 0 only for an asymmetric one): a can approached from another side than the
+    demo's is not a pose error. The nearest target is the one with the least translation + 0.1 m per
+    radian of rotation (a gripper above a square hole's centre is as near to each of its four turns
+    in position; the rotation tells them apart).
     """
-    T_delta_true = live_truth.T_world_obj @ se3.inverse(demo_truth.T_world_obj)
-    T_target = T_delta_true @ T_world_ee_demo0
-    return (
-        float(se3.translation_distance(T_world_ee_align, T_target)),
-        float(np.degrees(se3.rotation_distance(T_world_ee_align, T_target))),
-    )
+    turns = symmetry.equivalent_turns(live_truth.symmetry_order)
+    S = se3.make(so3.rot_z(turns), np.zeros((len(turns), 3)))
+    T_targets = live_truth.T_world_obj @ S @ se3.inverse(demo_truth.T_world_obj) @ T_world_ee_demo0
+    translation = se3.translation_distance(T_world_ee_align, T_targets)
+    rotation = se3.rotation_distance(T_world_ee_align[None], T_targets)
+    nearest = int(np.argmin(translation + 0.1 * rotation))
+    return float(translation[nearest]), float(np.degrees(rotation[nearest]))
 
 
 def surface_error(T_delta: np.ndarray, T_delta_true: np.ndarray, points_demo_world: np.ndarray) -> float:

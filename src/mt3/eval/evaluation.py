@@ -7,7 +7,7 @@ that cannot be built is redrawn from `+ RETRY_STREAM * attempt`), so it is the s
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -132,6 +132,8 @@ def evaluate_episode(policy: Any, method: str, suite: Any, task: Any, k: int, st
             setup.audit.start(task.target)
         rollout = run_policy(policy, robot, episode.command, max_steps=setup.max_steps)
         success = episode.settle_and_check() and rollout.completed
+        if not success and (fault is None or fault.fault.kind != "scene"):   # only a failure's attribution reads it
+            live = replace(live, symmetry_order=target_symmetry(task, episode.world))
     finally:
         if setup.faulty is not None:
             setup.faulty.start(None)
@@ -166,6 +168,20 @@ def evaluate_episode(policy: Any, method: str, suite: Any, task: Any, k: int, st
 
         write_episode(Path(setup.rerun_path), trace, rollout.plan, demo, record)
     return record
+
+
+_SYMMETRY_ORDERS: dict[tuple[int, ...], int] = {}
+
+
+def target_symmetry(task: Any, world: Any) -> int:
+    """The yaw-symmetry order of `task`'s target instance in `world` (ground truth; not of a scene a fault
+    edited), computed once per instance and process."""
+    from mt3.sim.objects.base import instance_seed
+
+    key = tuple(instance_seed(task.instance.category, task.instance.index, task.instance.seed))
+    if key not in _SYMMETRY_ORDERS:
+        _SYMMETRY_ORDERS[key] = world.symmetry_order(task.target)
+    return _SYMMETRY_ORDERS[key]
 
 
 def safety_record(monitor: SafetyMonitor) -> dict[str, Any]:
