@@ -49,6 +49,15 @@ def test_failure_causes_sit_beside_the_papers_and_sum_to_the_failures(tmp_path):
     rows = {line.split("|")[1].strip(): line for line in md.splitlines() if line.startswith("| ")}
     assert "2 (100.0 %)" in rows["pose estimation"] and "23.9 %" in rows["pose estimation"]
     assert "7 (100.0 %)" in rows["planning + safety + execution"] and "29 %" in rows["planning + safety + execution"]
+    assert "| 0 (0.0 %) | 0 (0.0 %) | 20.2 % |" in rows["... of which with a grasped object"]
+    held = _records()
+    # Three of mtact's 7 execution failures hold an object; neither its success nor mt3's pose failure
+    # holding one counts.
+    for i in (0, 1, 7, 9, 11):
+        held[i]["seeds"] = {"instance": [0, 1, 2], "secondary": [0, 1, 3], "scene": [i]}
+    md = render_markdown(held, {})
+    rows = {line.split("|")[1].strip(): line for line in md.splitlines() if line.startswith("| ")}
+    assert "| 0 (0.0 %) | 3 (42.9 %) | 20.2 % |" in rows["... of which with a grasped object"]
     paths = write_report(tmp_path, _records(), {"name": "unit"})
     assert paths["causes"].stat().st_size > 1000
 

@@ -2,8 +2,11 @@
 
 The paper attributes MT3's failures over its 1,000 tasks to retrieval (22.3 %), segmentation (19.5 %),
 pose estimation (23.9 %) and "the remaining" (29 %, mostly grasped objects; the four sum to 94.7 % as
-printed). Our attribution (`mt3.eval.attribution.STAGES`) splits "the remaining" into planning, safety
-and execution; the table shows each stage and the paper's group beside them.
+printed), 20.2 % of them from tasks with a grasped object ("inconsistent grasp poses between
+demonstration and deployment"). Our attribution (`mt3.eval.attribution.STAGES`) splits "the
+remaining" into planning, safety and execution; the table shows each stage and the paper's group
+beside them, and how many of that group's failures had an object in the gripper (the bench's held
+objects start at a perturbed grasp, `mt3.tasks.episode`).
 """
 from __future__ import annotations
 
@@ -16,7 +19,13 @@ from mt3.eval.attribution import STAGES
 PAPER_SHARES: dict[str, float | None] = {"retrieval": 22.3, "segmentation": 19.5, "pose estimation": 23.9,
                                          "planning": None, "safety": None, "execution": None}
 PAPER_REMAINING = 29.0
+PAPER_GRASPED = 20.2
 REMAINING = ("planning", "safety", "execution")
+
+
+def holds_an_object(record: dict[str, Any]) -> bool:
+    """Whether the episode's task starts with an object in the gripper (it has a secondary instance)."""
+    return (record.get("seeds") or {}).get("secondary") is not None
 
 
 def failure_counts(records: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
@@ -40,9 +49,12 @@ def cause_lines(records: list[dict[str, Any]]) -> list[str]:
              f"Its \"remaining\" {PAPER_REMAINING:g} % (mostly grasped objects) is our planning + safety + execution.",
              "", "| stage | " + " | ".join(methods) + " | paper |", "|---|" + "---|" * (len(methods) + 1)]
 
-    def cell(method: str, stages: tuple[str, ...]) -> str:
+    held = failure_counts([r for r in records if holds_an_object(r)])
+
+    def cell(method: str, stages: tuple[str, ...], among: dict[str, dict[str, int]] = counts) -> str:
+        """Failures at `stages` (of the episodes `among` counts), as a count and a share of all the method's."""
         total = sum(counts[method].values())
-        n = sum(counts[method][s] for s in stages)
+        n = sum(among.get(method, {}).get(s, 0) for s in stages)
         return f"{n} ({100 * n / total:.1f} %)" if total else "0"
 
     for stage in STAGES:
@@ -51,6 +63,8 @@ def cause_lines(records: list[dict[str, Any]]) -> list[str]:
                      + f" | {f'{paper:g} %' if paper is not None else '(remaining)'} |")
     lines.append("| planning + safety + execution | " + " | ".join(cell(m, REMAINING) for m in methods)
                  + f" | {PAPER_REMAINING:g} % |")
+    lines.append("| ... of which with a grasped object | " + " | ".join(cell(m, REMAINING, held) for m in methods)
+                 + f" | {PAPER_GRASPED:g} % |")
     return lines
 
 
