@@ -148,6 +148,16 @@ def test_each_threshold_refuses_just_above_the_measured_value(trained) -> None:
     with pytest.raises(ObjectNotRecognized, match="matches the demo's object"):
         ShapeRecognizer(trained.path, min_similarity=r.similarity + 1e-6, min_ratio=0.0,
                         max_size_ratio=wide).check(live, demo, "box")
+    # The similarity is judged only where the classifier takes the demo's object for its noun.
+    dissimilar = dict(min_similarity=r.similarity + 1e-6, min_ratio=0.0, max_size_ratio=wide)
+    ShapeRecognizer(trained.path, min_demo_probability=r.demo_probability + 1e-6, **dissimilar).check(live, demo, "box")
+    with pytest.raises(ObjectNotRecognized, match="matches the demo's object"):
+        ShapeRecognizer(trained.path, min_demo_probability=r.demo_probability - 1e-6, **dissimilar).check(
+            live, demo, "box")
+    with pytest.raises(ObjectNotRecognized, match="matches the demo's object"):   # an unknown noun: always judged
+        ShapeRecognizer(trained.path, min_demo_probability=0.999, **dissimilar).check(live, demo, "widget")
+    with pytest.raises(ConfigError):
+        ShapeRecognizer(trained.path, min_demo_probability=1.0)
     if r.ratio < 1:   # the near miss of the ratio threshold (a ratio >= 1 cannot be refused by it)
         with pytest.raises(ObjectNotRecognized, match="times the demo object's"):
             ShapeRecognizer(trained.path, min_similarity=0.0, min_ratio=r.ratio + 1e-6,

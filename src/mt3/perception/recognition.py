@@ -15,7 +15,11 @@ yaw turns. Two things are compared:
   similar posteriors but not similar widths.
 The first two below their thresholds, or the third above its, raise `ObjectNotRecognized` (a
 `SegmentationFailed`). The defaults (0.4, 0.05 and 1.3) were chosen on development seeds 5 and 6 of
-the quick suite (the README's "Recognition" paragraph).
+the quick suite (the README's "Recognition" paragraph). The similarity is not judged when the
+classifier knows the noun but does not take the demo's own object for one (its probability below
+`min_demo_probability`, 0.05): such an object lies outside what it learned of the noun, and its
+posterior there moves with mask noise (a flat cloth is a mousepad in the demo, a pot lid in the
+rollout); the ratio and the width still are. That gate was chosen on the same development seeds.
 """
 from __future__ import annotations
 
@@ -97,22 +101,25 @@ class ShapeRecognizer:
 
     model: a ShapeClassifier or a weights path (None: the shipped weights, loaded on first use).
     min_similarity, min_ratio, max_size_ratio: the refusal thresholds (see the module docstring;
-    max_size_ratio=inf turns the width test off). turns: yaw turns averaged (>= 1). A demo object's
-    posterior and widths are cached by `demo_key` (a demo id).
+    max_size_ratio=inf turns the width test off). min_demo_probability: the least probability of a
+    known noun for the demo's object under which the similarity is judged (0: always). turns: yaw
+    turns averaged (>= 1). A demo object's posterior and widths are cached by `demo_key` (a demo id).
     """
 
     name = "shape"
 
     def __init__(self, model: ShapeClassifier | str | Path | None = None, min_similarity: float = 0.4,
                  min_ratio: float = 0.05, max_size_ratio: float = 1.3, turns: int = 4, seed: int = 0,
-                 device: str = "cpu"):
-        if not (0 <= min_similarity < 1 and 0 <= min_ratio < 1 and max_size_ratio >= 1) or turns < 1:
-            raise ConfigError(f"ShapeRecognizer needs min_similarity and min_ratio in [0, 1), max_size_ratio >= 1 "
-                              f"and turns >= 1, got min_similarity={min_similarity}, min_ratio={min_ratio}, "
-                              f"max_size_ratio={max_size_ratio}, turns={turns}")
+                 device: str = "cpu", min_demo_probability: float = 0.05):
+        if not (0 <= min_similarity < 1 and 0 <= min_ratio < 1 and max_size_ratio >= 1
+                and 0 <= min_demo_probability < 1) or turns < 1:
+            raise ConfigError(f"ShapeRecognizer needs min_similarity, min_ratio and min_demo_probability in [0, 1), "
+                              f"max_size_ratio >= 1 and turns >= 1, got min_similarity={min_similarity}, min_ratio="
+                              f"{min_ratio}, max_size_ratio={max_size_ratio}, min_demo_probability="
+                              f"{min_demo_probability}, turns={turns}")
         self._model = model
         self.min_similarity, self.min_ratio = float(min_similarity), float(min_ratio)
-        self.max_size_ratio = float(max_size_ratio)
+        self.max_size_ratio, self.min_demo_probability = float(max_size_ratio), float(min_demo_probability)
         self.turns, self.seed = int(turns), int(seed)
         self.device = torch.device(device)
         self._demo_features: dict[str, tuple[np.ndarray, np.ndarray]] = {}   # posterior, widths
@@ -165,11 +172,12 @@ class ShapeRecognizer:
 
     def check(self, points_live: np.ndarray, points_demo: np.ndarray, noun: str,
               demo_key: str | None = None) -> Recognition:
-        """The Recognition, or ObjectNotRecognized when the similarity or the noun's probability ratio is
-        too low, or the widths differ too much."""
+        """The Recognition, or ObjectNotRecognized when the similarity (where judged) or the noun's
+        probability ratio is too low, or the widths differ too much."""
         r = self.recognise(points_live, points_demo, noun, demo_key)
         low = []
-        if r.similarity < self.min_similarity:
+        unrecognised_demo = r.demo_probability < self.min_demo_probability   # False for nan: an unknown noun
+        if r.similarity < self.min_similarity and not unrecognised_demo:
             low.append(f"its shape matches the demo's object {r.similarity:.2f} (min {self.min_similarity})")
         if r.ratio < self.min_ratio:  # False for nan: an unknown noun is not judged
             low.append(f"it is a {r.noun!r} with p={r.probability:.3f}, {r.ratio:.2f} times the demo object's "
