@@ -69,7 +69,8 @@ def test_plan_recovers_known_shift(store: DemoStore) -> None:
 
 def test_act_plans_then_replays(store: DemoStore) -> None:
     T_true = se3.make_4dof(-0.04, 0.03, 0.0, np.deg2rad(-20.0))
-    policy = make_policy("mt3", store, **components())
+    # the demo's own timing (its corner at the grasp needs 17 m/s^2, which the default limits slow: test_retiming)
+    policy = make_policy("mt3", store, **components(), motion_limits=None)
     assert policy.closed_loop is False
     obs = _live(T_true)
     plan = policy.reset(obs, "pick up the box")

@@ -21,10 +21,12 @@ from mt3.data.demo import Demo
 from mt3.errors import ConfigError, InvalidTransform, RegistrationFailed, RetrievalFailed
 from mt3.geometry import se3
 from mt3.policies.base import Action, OpenLoopMotion, Plan
+from mt3.policies.retiming import retime_within_limits
 from mt3.policies.transfer import (ee_frame_deltas, replay_targets, resample_trajectory, transfer_alignment,
                                    transfer_trajectory)
 from mt3.retrieval.hierarchical import HierarchicalRetriever
 from mt3.robot.protocol import Observation
+from mt3.robot.safety import SafetyLimits
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
@@ -214,13 +216,16 @@ class ReplayInteraction:
     (a RetrievalStep, for BC-Ret) retrieves the demo from the current observation.
     control_hz: the robot's control rate; when it differs from the demo's `rate_hz` the demo is re-timed
     so that one `act` is one control period (None: replay one demo sample per step).
+    limits: the speed and acceleration limits (a SafetyLimits) the replay keeps within, slowing down where
+    the demo is faster (`mt3.policies.retiming`; the demo's own timing elsewhere); None: the demo's timing
+    throughout (the safety monitor stops a step that breaks its limits).
     """
 
     def __init__(self, store: Any, *, retrieval: RetrievalStep | None = None, demos: DemoCache | None = None,
-                 control_hz: float | None = None):
+                 control_hz: float | None = None, limits: SafetyLimits | None = SafetyLimits()):
         if control_hz is not None and not control_hz > 0:
             raise ConfigError(f"control_hz must be a positive rate in Hz, got {control_hz}")
-        self.control_hz = control_hz
+        self.control_hz, self.limits = control_hz, limits
         self.store = store
         self.retrieval = retrieval
         self.demos = demos or (retrieval.demos if retrieval is not None else DemoCache(store))
@@ -236,28 +241,33 @@ class ReplayInteraction:
         else:
             raise RetrievalFailed("ReplayInteraction needs plan.demo_id from a retrieval alignment phase, "
                                   "or a RetrievalStep to retrieve the demo itself")
-        T_demo, gripper, _ = self._demo_motion(demo)
+        T_demo, gripper, _, slowed = self._demo_motion(demo)
         T_start = np.asarray(observation.T_world_ee, dtype=np.float64)
         self._targets = replay_targets(T_start, ee_frame_deltas(T_demo))
         self._gripper = gripper
         self._i = 1
         plan.extras["replay_start"] = T_start.tolist()
         plan.extras["replay_steps"] = int(len(self._targets) - 1)
+        plan.extras["replay_slowed_steps"] = int(slowed)
 
-    def _demo_motion(self, demo: Demo) -> tuple[np.ndarray, np.ndarray, float]:
-        """The demo's T_world_ee (N, 4, 4) and gripper (N,), re-timed at control_hz if that differs; the rate."""
-        T_demo, gripper = demo.T_world_ee, np.asarray(demo.gripper, dtype=np.float64)
+    def _demo_motion(self, demo: Demo) -> tuple[np.ndarray, np.ndarray, float, int]:
+        """The demo's T_world_ee (N, 4, 4) and gripper (N,), re-timed at control_hz if that differs and
+        slowed where it breaks `limits`; the rate; the samples the slowing added."""
+        T_demo, gripper, rate = demo.T_world_ee, np.asarray(demo.gripper, dtype=np.float64), demo.rate_hz
         if self.control_hz is not None and abs(self.control_hz - demo.rate_hz) > 1e-9:
             T_demo, gripper = resample_trajectory(T_demo, gripper, demo.timestamps, self.control_hz)
-            return T_demo, gripper, self.control_hz
-        return T_demo, gripper, demo.rate_hz
+            rate = self.control_hz
+        n = len(T_demo)
+        if self.limits is not None:
+            T_demo, gripper = retime_within_limits(T_demo, gripper, rate, self.limits)
+        return T_demo, gripper, rate, len(T_demo) - n
 
     def planned_motion(self, plan: Plan) -> OpenLoopMotion | None:
         """What this replay will do once the alignment pose is reached: the demo moved with the object,
         `T_delta @ T_i`; None when no retrieval alignment estimated `T_delta` (BC-Ret aligns by BC)."""
         if plan.T_delta is None or plan.demo_id is None:
             return None
-        T_demo, gripper, rate = self._demo_motion(self.demos.get(plan.demo_id))
+        T_demo, gripper, rate, _ = self._demo_motion(self.demos.get(plan.demo_id))
         return OpenLoopMotion(transfer_trajectory(plan.T_delta, T_demo), gripper, rate)
 
     def act(self, observation: Observation) -> Action | None:
