@@ -86,6 +86,17 @@ def test_tighter_limits_slow_the_motion_more() -> None:
     assert speeds.max() <= 0.1 + 1e-9
 
 
+def test_a_motion_no_slowing_can_save_is_left_to_the_monitor() -> None:
+    T, gripper = _jolty()
+    T[50:, 0, 3] += 5.0   # a 5 m jump in one period: 50 times slower is still 3 m/s
+    out, _ = retime_within_limits(T, gripper, HZ, LIMITS)
+    assert len(out) < 60 * len(T)
+    with pytest.raises(SafetyViolation, match="speed"):
+        _monitor().check_trajectory(out)
+    still, _ = retime_within_limits(T, gripper, HZ, dataclasses.replace(LIMITS, max_speed=0.0))
+    assert still is T
+
+
 def test_bad_motions_raise() -> None:
     T, gripper = _jolty()
     with pytest.raises(InvalidTransform):

@@ -17,8 +17,9 @@ import numpy as np
 from mt3.errors import InvalidTransform
 from mt3.geometry import se3
 
-#: Each round multiplies the rate of the segments around a step that still breaks a limit by this.
-SLOWDOWN = 0.7
+#: Each round multiplies the rate of the segments around a step that still breaks a limit by this,
+#: down to MIN_RATE (50 times slower than the demo).
+SLOWDOWN, MIN_RATE = 0.7, 0.02
 
 
 def limit_excess(T_world_ee: np.ndarray, rate_hz: float, max_speed: float, max_angular_speed: float,
@@ -69,7 +70,8 @@ def retime_within_limits(T_world_ee: np.ndarray, gripper: np.ndarray, rate_hz: f
     keep within `headroom` times `limits`' max_speed (m/s), max_angular_speed (rad/s) and max_acceleration
     (m/s^2) (a SafetyLimits); the same start and end, the same path, each gripper state held from the
     sample that sets it. Returns the inputs themselves when they already keep within the limits; after
-    `max_rounds` the slowest motion tried (the safety monitor still judges it)."""
+    `max_rounds`, or with every rate it would lower at MIN_RATE, the slowest motion tried (the safety
+    monitor still judges it); a zero limit leaves the motion as it is (nothing keeps within it)."""
     T = np.asarray(T_world_ee, np.float64)
     g = np.asarray(gripper, np.float64)
     if T.ndim != 3 or T.shape[1:] != (4, 4) or g.shape != (len(T),) or not rate_hz > 0:
@@ -77,18 +79,21 @@ def retime_within_limits(T_world_ee: np.ndarray, gripper: np.ndarray, rate_hz: f
                                f"{g.shape}, {rate_hz}")
     bounds = (rate_hz, headroom * limits.max_speed, headroom * limits.max_angular_speed,
               headroom * limits.max_acceleration)
-    if len(T) < 3 or not limit_excess(T, *bounds).any():
+    if len(T) < 3 or min(bounds[1:]) <= 0 or not limit_excess(T, *bounds).any():
         return T_world_ee, gripper
     segment_speed = np.maximum(np.linalg.norm(np.diff(T[:, :3, 3], axis=0), axis=1) * rate_hz / bounds[1],
                                se3.rotation_distance(T[:-1], T[1:]) * rate_hz / bounds[2])
-    rates = np.minimum(1.0, 1.0 / np.maximum(segment_speed, 1e-12))
+    rates = np.clip(1.0 / np.maximum(segment_speed, 1e-12), MIN_RATE, 1.0)
     for _ in range(max_rounds):
         s = _path_parameter(rates)
         out = _along(T, s)
         bad = np.flatnonzero(limit_excess(out, *bounds))
-        if len(bad) == 0:
-            break
+        slower = rates.copy()
         for k in bad:   # the segments that periods k-2 .. k pass through
             lo, hi = int(s[max(k - 2, 0)]), min(int(np.ceil(s[k])), len(rates))
-            rates[lo:max(hi, lo + 1)] *= SLOWDOWN
+            slower[lo:max(hi, lo + 1)] *= SLOWDOWN
+        slower = np.maximum(slower, MIN_RATE)
+        if len(bad) == 0 or np.array_equal(slower, rates):
+            break
+        rates = slower
     return out, g[np.minimum(np.floor(s + 1e-9).astype(int), len(T) - 1)]
