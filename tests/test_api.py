@@ -100,7 +100,9 @@ def test_policy_runs_on_any_robot(mt3: MT3) -> None:
     demo = mt3.store.get(rollout.plan.demo_id)
     assert [kind for kind, _ in robot.trace].count("plan") == 1
     assert robot.trace[0][0] == "plan"
-    assert rollout.n_steps == demo.n  # one planned alignment + N-1 replay steps
+    # one planned alignment + N-1 replay steps + the periods the replay's slowing to the limits added
+    # (the synthetic demo turns from its descent into its lift in one period: test_retiming)
+    assert rollout.n_steps == demo.n + rollout.plan.extras["replay_slowed_steps"]
     # The gripper closed once, at the demo's grasp step.
     closes = [i for i, (kind, _) in enumerate(robot.trace) if kind == "close"]
     assert len(closes) == 1 and robot.grip == 1.0
