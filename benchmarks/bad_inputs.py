@@ -128,6 +128,7 @@ def _truncated_store(tmp: Path) -> Any:
 
 def motion_rows() -> list[Row]:
     """Commands to a simulated robot through the safety monitor; whether its joints changed."""
+    from mt3.policies.retiming import retime_within_limits
     from mt3.robot.safety import SafetyLimits, SafetyMonitor
     from mt3.robot.workspace import Workspace
     from mt3.sim.scene import TABLE_HEIGHT
@@ -146,6 +147,13 @@ def motion_rows() -> list[Row]:
         T[:3, 3] += [dx, dy, dz]
         return T
 
+    jolty = np.stack([at(dx=0.004 * i + (0.03 if i >= 20 else 0.0)) for i in range(40)])
+
+    def replay(monitor: SafetyMonitor, T_world_ee: np.ndarray, *_: Any) -> str:
+        for T in T_world_ee:
+            monitor.servo(T)
+        return f"{len(T_world_ee)} periods for the demo's {len(jolty)}, every one within the limits"
+
     far_box, fast = Workspace((-2.0, -2.0, -0.5), (2.0, 2.0, 2.0)), dict(max_speed=100.0, max_acceleration=1e6)
     cases = [
         ("plan_to: a pose 0.6 m further out, inside a generous workspace", far_box, {}, lambda m: m.plan_to(at(dx=0.6))),
@@ -156,6 +164,10 @@ def motion_rows() -> list[Row]:
         ("open-loop plan: one unreachable pose at step 20 of 40", far_box, fast,
          lambda m: m.check_trajectory(np.stack([at(dx=0.005 * i + (0.6 if i == 20 else 0.0)) for i in range(40)]))),
         ("gripper: close right after opening", workspace, {}, lambda m: (m.gripper("open"), m.gripper("close"))),
+        ("replay as recorded: a demo with a jolt (one 3.4 cm step among 4 mm ones, 1/30 s each)", workspace, {},
+         lambda m: replay(m, jolty)),
+        ("replay slowed to the limits (`retime_within_limits`): the same demo", workspace, {},
+         lambda m: replay(m, *retime_within_limits(jolty, np.zeros(len(jolty)), robot.control_hz, m.limits))),
     ]
     rows = []
     try:
