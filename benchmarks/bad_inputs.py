@@ -149,7 +149,8 @@ def motion_rows() -> list[Row]:
 
     jolty = np.stack([at(dx=0.004 * i + (0.03 if i >= 20 else 0.0)) for i in range(40)])
 
-    def replay(monitor: SafetyMonitor, T_world_ee: np.ndarray, *_: Any) -> str:
+    def replay(monitor: SafetyMonitor, T_world_ee: np.ndarray) -> str:
+        """Servo through the poses (N, 4, 4), one per control period."""
         for T in T_world_ee:
             monitor.servo(T)
         return f"{len(T_world_ee)} periods for the demo's {len(jolty)}, every one within the limits"
@@ -167,7 +168,7 @@ def motion_rows() -> list[Row]:
         ("replay as recorded: a demo with a jolt (one 3.4 cm step among 4 mm ones, 1/30 s each)", workspace, {},
          lambda m: replay(m, jolty)),
         ("replay slowed to the limits (`retime_within_limits`): the same demo", workspace, {},
-         lambda m: replay(m, *retime_within_limits(jolty, np.zeros(len(jolty)), robot.control_hz, m.limits))),
+         lambda m: replay(m, retime_within_limits(jolty, np.zeros(len(jolty)), robot.control_hz, m.limits)[0])),
     ]
     rows = []
     try:
