@@ -232,6 +232,7 @@ class ReplayInteraction:
         self._targets = np.zeros((0, 4, 4))
         self._gripper = np.zeros(0)
         self._i = 0
+        self._motion: tuple[Demo, tuple[np.ndarray, np.ndarray, float, int]] | None = None   # the last demo's
 
     def reset(self, observation: Observation, command: str, plan: Plan) -> None:
         if plan.demo_id is not None:
@@ -252,7 +253,10 @@ class ReplayInteraction:
 
     def _demo_motion(self, demo: Demo) -> tuple[np.ndarray, np.ndarray, float, int]:
         """The demo's T_world_ee (N, 4, 4) and gripper (N,), re-timed at control_hz if that differs and
-        slowed where it breaks `limits`; the rate; the samples the slowing added."""
+        slowed where it breaks `limits`; the rate; the samples the slowing added. Kept for the last demo:
+        vetting the plan (`planned_motion`) and the replay (`reset`) read the same one."""
+        if self._motion is not None and self._motion[0] is demo:
+            return self._motion[1]
         T_demo, gripper, rate = demo.T_world_ee, np.asarray(demo.gripper, dtype=np.float64), demo.rate_hz
         if self.control_hz is not None and abs(self.control_hz - demo.rate_hz) > 1e-9:
             T_demo, gripper = resample_trajectory(T_demo, gripper, demo.timestamps, self.control_hz)
@@ -260,7 +264,8 @@ class ReplayInteraction:
         n = len(T_demo)
         if self.limits is not None:
             T_demo, gripper = retime_within_limits(T_demo, gripper, rate, self.limits)
-        return T_demo, gripper, rate, len(T_demo) - n
+        self._motion = demo, (T_demo, gripper, rate, len(T_demo) - n)
+        return self._motion[1]
 
     def planned_motion(self, plan: Plan) -> OpenLoopMotion | None:
         """What this replay will do once the alignment pose is reached: the demo moved with the object,
