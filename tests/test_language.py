@@ -201,3 +201,32 @@ def test_a_command_naming_one_skills_objects_picks_it_among_near_twins() -> None
     assert m.match(command).skill == "wipe plate with towel"   # the twins alone would have been too close
     with pytest.raises(UnknownSkillError):   # naming none of them as a whole: the twins still compete
         m.match("wipe the window clean with the cloth")
+
+
+def test_contradicts_opposite_words_and_relations() -> None:
+    from mt3.retrieval.language import contradicts
+
+    assert contradicts("open the drawer", "close drawer") and contradicts("swing the door closed", "open door")
+    assert contradicts("turn the lamp on", "turn off lamp") and contradicts("flip the switch down", "turn on switch")
+    assert contradicts("unzip the pouch", "zip pouch") and contradicts("unfold the towel", "fold towel")
+    assert contradicts("place the mug in the bowl", "place mug next to bowl")
+    assert not contradicts("shut the drawer tight", "close drawer")
+    assert not contradicts("switch the lamp off now", "turn off lamp")
+    assert not contradicts("lay the folded towel out and fold it again", "fold towel")   # says both sides
+    assert not contradicts("put the mug beside the bowl", "place mug next to bowl")
+    assert not contradicts("place the cup in the bowl", "place mug in bowl")   # other objects: not this rule's
+
+
+@pytest.mark.parametrize("command, closest", [("open the drawer", "close drawer"), ("turn the lamp on", "turn off lamp"),
+                                              ("unfold the towel", "fold towel"),
+                                              ("place the mug in the bowl", "place mug next to bowl")])
+def test_an_untaught_opposite_is_refused_though_it_scores_over_the_threshold(command: str, closest: str) -> None:
+    """With only the opposite skill taught, the text model scores it over the threshold and margin; the robot
+    must not do the opposite of what it was told."""
+    m = SkillMatcher(["close drawer", "pick up mug", "turn off lamp", "place mug next to bowl", "fold towel"])
+    (best, score), (_, runner_up) = m.scores(command)[:2]
+    assert best == closest and score >= m.threshold and score - runner_up >= m.margin
+    with pytest.raises(UnknownSkillError) as info:
+        m.match(command)
+    assert info.value.suggestions[0] == closest
+    assert m.match("shut the drawer tight").skill == "close drawer"   # a synonym is no opposite

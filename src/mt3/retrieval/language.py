@@ -4,8 +4,8 @@
 it normalises case and punctuation, drops politeness and articles, and rewrites verb and
 preposition synonyms into the canonical "<verb> <object> [<preposition> <object>]" form.
 `SkillMatcher` looks the parsed skill up among the known skills and, only when that fails,
-falls back to MiniLM sentence embeddings, accepting a skill only above a threshold and with a
-margin over the runner-up. Otherwise it raises `UnknownSkillError` with the closest skills.
+falls back to MiniLM sentence embeddings, accepting a skill only above a threshold, with a
+margin over the runner-up, and when the command does not say its opposite (`contradicts`). Otherwise it raises `UnknownSkillError` with the closest skills.
 """
 from __future__ import annotations
 
@@ -28,6 +28,16 @@ _POLITE_PREFIX = re.compile(
 #: not twist) or a source object ("lift the knife out of the block" is remove, not pick up): a one-object
 #: command with one of them there is not matched by its object noun.
 _STATE_WORDS = frozenset({"open", "closed", "shut", "on", "off", "out", "from"})
+
+#: Word pairs of opposite meaning. A semantic match is refused when the command says one side and the matched
+#: skill's name the other (and the command never the other): with "open drawer" not taught, "open the drawer"
+#: scores 0.83 against "close drawer", over the threshold.
+_OPPOSITES: tuple[tuple[frozenset[str], frozenset[str]], ...] = (
+    (frozenset({"open"}), frozenset({"close", "closed", "shut"})),
+    (frozenset({"on", "up"}), frozenset({"off", "down"})),
+    (frozenset({"zip"}), frozenset({"unzip"})),
+    (frozenset({"fold", "folded"}), frozenset({"unfold"})),
+)
 
 #: Longer commands are refused (UnknownSkillError) before any template or text model sees them.
 MAX_COMMAND_CHARS = 500
@@ -149,6 +159,20 @@ TEMPLATES: list[_Template] = [
     *_one("fill object with water", "fill"),
     *_one("scoop from container", "scoop"),
 ]
+
+
+def contradicts(command: str, skill: str) -> bool:
+    """Whether `command` says the opposite of micro skill `skill`: a word of one side of an `_OPPOSITES`
+    pair in the command and of the other in the skill's name (and not in the command), or both parse to
+    the same macro skill and objects with another relation ("place the mug in the bowl" is not "place mug
+    next to bowl")."""
+    said, named = (set(normalise(t).replace("'s", "").split()) for t in (command, skill))
+    for a, b in _OPPOSITES:
+        if (said & a and named & b and not said & b) or (said & b and named & a and not said & a):
+            return True
+    c, s = try_parse(command), try_parse(skill)
+    return bool(c and s and c.macro == s.macro and len(c.objects) == 2 and c.skill != s.skill
+                and [normalise(o) for o in c.objects] == [normalise(o) for o in s.objects])
 
 
 def try_parse(text: str) -> ParsedCommand | None:
@@ -303,7 +327,7 @@ class SkillMatcher:
 
     def match(self, command: str) -> Match:
         """The unique micro skill meant by `command`; raises UnknownSkillError with the top-3 otherwise
-        (at once, without the text model, for a command with no words or over MAX_COMMAND_CHARS)."""
+        (a semantic match the command `contradicts` too; at once, without the text model, for a command with no words or over MAX_COMMAND_CHARS)."""
         too_long = isinstance(command, str) and len(command) > MAX_COMMAND_CHARS
         if too_long or not normalise(command):
             shown = command if len(command) <= 80 else f"{command[:80]}... ({len(command)} characters)"
@@ -322,6 +346,6 @@ class SkillMatcher:
             ranked = named
         best_skill, best = ranked[0]
         runner_up = ranked[1][1] if len(ranked) > 1 else -1.0
-        if best >= self.threshold and best - runner_up >= self.margin:
+        if best >= self.threshold and best - runner_up >= self.margin and not contradicts(command, best_skill):
             return Match(best_skill, "semantic", best)
         raise UnknownSkillError(command, [s for s, _ in ranked[:3]])
