@@ -80,3 +80,24 @@ def test_throughput_from_the_phase_times_and_not_for_a_resumed_run():
     assert t["tasks_taught_per_min"] == 4.0 and t["rollouts_per_hour"] == 2000.0
     assert "4.0 tasks taught per minute" in render_markdown(_records(), config)
     assert throughput(_records(), {**config, "resume": True}) is None and throughput(_records(), {}) is None
+
+
+def test_decision_stages_per_method_and_without_the_added_checks():
+    from mt3.eval.report import decision_stage_lines
+
+    recs = _records()
+    stages = {"language": 0.002, "segment": 0.010, "embed": 0.003, "retrieve": 0.015, "camera": 0.100,
+              "recognize": 0.040, "pose": 0.030}
+    for i, r in enumerate(r for r in recs if r["method"] == "mt3"):
+        t = {**stages, "pose": 0.030 + 0.01 * i}
+        r["plan"] = {"timings": {**t, "decision": sum(t.values())}}
+    recs.append({**recs[0], "plan": {"timings": {"language": 0.5}}})   # refused at the language step: no pose
+    lines = decision_stage_lines(recs)
+    row = next(line for line in lines if line.startswith("| mt3 |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[1] == "10"                       # the plan without a pose is left out
+    assert cells[2] == "2 / 2" and cells[6] == "100 / 100" and cells[7] == "40 / 40"
+    assert cells[8] == "75 / 111"                 # pose: 30..120 ms
+    assert cells[9] == "105 / 141"                # decision less camera and recognizer
+    assert not any(line.startswith("| mtact |") for line in lines)   # it times no stages
+    assert "without checks" in render_markdown(recs, {})

@@ -87,6 +87,32 @@ def _inputs(config: dict[str, Any]) -> str:
                " No privileged simulator input."))
 
 
+#: The decision stages a plan times (`Plan.timings`, seconds), in pipeline order, and the checks mt3 adds to
+#: the paper's pipeline (the camera drift check, the shape recognizer).
+DECISION_STAGES = ("language", "segment", "embed", "retrieve", "camera", "recognize", "pose")
+ADDED_CHECKS = ("camera", "recognize")
+
+
+def decision_stage_lines(records: list[dict[str, Any]]) -> list[str]:
+    """Median / p90 (ms) of each decision stage, per method whose plans time them, and of the paper's
+    pipeline alone (the decision less the `ADDED_CHECKS`), over the plans that reached a pose."""
+    rows = []
+    for m in _methods(records):
+        timed = [t for r in records if r["method"] == m
+                 for t in [((r.get("plan") or {}).get("timings") or {})] if "pose" in t and "decision" in t]
+        if not timed:
+            continue
+        cells = [_ms(_quantiles([t[k] for t in timed if k in t])) for k in DECISION_STAGES]
+        core = _quantiles([t["decision"] - sum(t.get(k, 0.0) for k in ADDED_CHECKS) for t in timed])
+        rows.append(f"| {m} | {len(timed)} | " + " | ".join(cells) + f" | {_ms(core)} |")
+    if not rows:
+        return []
+    return ["", "Decision stages (median / p90, ms, over the plans that reached a pose estimate); *without checks*: "
+            "the decision less the camera drift check and the shape recognizer, which the paper's pipeline has not.",
+            "", "| method | plans | " + " | ".join(DECISION_STAGES) + " | without checks |",
+            "|---|---|" + "---|" * (len(DECISION_STAGES) + 1), *rows]
+
+
 def _ms(q: dict[str, float] | None) -> str:
     return "n/a" if q is None else f"{1000 * q['median']:.0f} / {1000 * q['p90']:.0f}"
 
@@ -156,6 +182,7 @@ def render_markdown(records: list[dict[str, Any]], config: dict[str, Any]) -> st
     for m in methods:
         t = summary[m]["timings"]
         lines.append(f"| {m} | {_ms(t['decision_s'])} | {_ms(t['planning_s'])} | {_ms(t['motion_s'])} | {_ms(t['episode_s'])} |")
+    lines += decision_stage_lines(records)
     lines += throughput_lines(records, config)
     lines += fault_lines(everything)
     lines += _seed_lines(records)
