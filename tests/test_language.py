@@ -214,6 +214,7 @@ def test_contradicts_opposite_words_and_relations() -> None:
     assert not contradicts("switch the lamp off now", "turn off lamp")
     assert not contradicts("lay the folded towel out and fold it again", "fold towel")   # says both sides
     assert not contradicts("put the mug beside the bowl", "place mug next to bowl")
+    assert not contradicts("lay the folded cloth out flat", "unfold cloth")   # a state the command undoes
     assert not contradicts("place the cup in the bowl", "place mug in bowl")   # other objects: not this rule's
 
 

@@ -36,7 +36,7 @@ _OPPOSITES: tuple[tuple[frozenset[str], frozenset[str]], ...] = (
     (frozenset({"open"}), frozenset({"close", "closed", "shut"})),
     (frozenset({"on", "up"}), frozenset({"off", "down"})),
     (frozenset({"zip"}), frozenset({"unzip"})),
-    (frozenset({"fold", "folded"}), frozenset({"unfold"})),
+    (frozenset({"fold"}), frozenset({"unfold"})),   # not "folded": "lay the folded cloth out flat" unfolds it
 )
 
 #: Longer commands are refused (UnknownSkillError) before any template or text model sees them.
