@@ -218,9 +218,9 @@ def test_contradicts_opposite_words_and_relations() -> None:
     assert not contradicts("place the cup in the bowl", "place mug in bowl")   # other objects: not this rule's
 
 
-@pytest.mark.parametrize("command, closest", [("open the drawer", "close drawer"), ("turn the lamp on", "turn off lamp"),
-                                              ("unfold the towel", "fold towel"),
-                                              ("place the mug in the bowl", "place mug next to bowl")])
+@pytest.mark.parametrize("command, closest", [
+    ("open the drawer", "close drawer"), ("turn the lamp on", "turn off lamp"), ("unfold the towel", "fold towel"),
+    ("place the mug in the bowl", "place mug next to bowl")])
 def test_an_untaught_opposite_is_refused_though_it_scores_over_the_threshold(command: str, closest: str) -> None:
     """With only the opposite skill taught, the text model scores it over the threshold and margin; the robot
     must not do the opposite of what it was told."""

@@ -5,7 +5,8 @@ it normalises case and punctuation, drops politeness and articles, and rewrites 
 preposition synonyms into the canonical "<verb> <object> [<preposition> <object>]" form.
 `SkillMatcher` looks the parsed skill up among the known skills and, only when that fails,
 falls back to MiniLM sentence embeddings, accepting a skill only above a threshold, with a
-margin over the runner-up, and when the command does not say its opposite (`contradicts`). Otherwise it raises `UnknownSkillError` with the closest skills.
+margin over the runner-up, and when the command does not say its opposite (`contradicts`).
+Otherwise it raises `UnknownSkillError` with the closest skills.
 """
 from __future__ import annotations
 
@@ -327,7 +328,8 @@ class SkillMatcher:
 
     def match(self, command: str) -> Match:
         """The unique micro skill meant by `command`; raises UnknownSkillError with the top-3 otherwise
-        (a semantic match the command `contradicts` too; at once, without the text model, for a command with no words or over MAX_COMMAND_CHARS)."""
+        (a semantic match the command `contradicts` too; at once, without the text model, for a command with
+        no words or over MAX_COMMAND_CHARS)."""
         too_long = isinstance(command, str) and len(command) > MAX_COMMAND_CHARS
         if too_long or not normalise(command):
             shown = command if len(command) <= 80 else f"{command[:80]}... ({len(command)} characters)"
