@@ -231,3 +231,17 @@ def test_an_untaught_opposite_is_refused_though_it_scores_over_the_threshold(com
         m.match(command)
     assert info.value.suggestions[0] == closest
     assert m.match("shut the drawer tight").skill == "close drawer"   # a synonym is no opposite
+
+
+def test_a_command_naming_another_known_object_in_place_of_the_skills_is_refused() -> None:
+    """With pick up mug untaught, "pick up the mug" scores over the threshold against pick up cup; but the
+    command names a known object (the mug of place mug in bowl) that pick up cup has not, and not the cup."""
+    m = SkillMatcher(["pick up cup", "place mug in bowl", "dust tray with brush", "dust tray with duster"])
+    (best, score), (_, runner_up) = m.scores("pick up the mug")[:2]
+    assert best == "pick up cup" and score >= m.threshold and score - runner_up >= m.margin
+    with pytest.raises(UnknownSkillError):
+        m.match("pick up the mug")
+    assert m.match("grab the cup and raise it").skill == "pick up cup"   # its own object: matched
+    known = SkillMatcher(["pick up cup", "pick up mug", "place mug in bowl"])
+    assert not known._names_another_object(" pick up cup next to mug ", "pick up cup")   # names the cup too
+    assert known._names_another_object(" pick up mug ", "pick up cup")

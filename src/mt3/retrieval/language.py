@@ -310,7 +310,22 @@ class SkillMatcher:
         """Whether `text` (a normalised command in spaces) names every object of `skill` (whole words:
         "dinner plate" names "plate")."""
         objects = self._objects.get(skill)
-        return bool(objects) and all(f" {o} " in text or f" {o}'s " in text or f" {o}s " in text for o in objects)
+        return bool(objects) and all(self._names(text, o) for o in objects)
+
+    def _names_another_object(self, text: str, skill: str) -> bool:
+        """Whether `text` (a normalised command in spaces) names some known skill's object that is not one of
+        `skill`'s in place of one of `skill`'s ("pick up the mug", with pick up mug untaught, is not pick up
+        cup): False when it names every object of `skill`."""
+        mine = self._objects.get(skill, [])
+        if mine and self._names_objects(text, skill):
+            return False
+        others = {o for objects in self._objects.values() for o in objects} - set(mine)
+        return any(self._names(text, o) for o in others if not any(o in m.split() for m in mine))
+
+    @staticmethod
+    def _names(text: str, phrase: str) -> bool:
+        """Whether `text` (normalised, in spaces) names `phrase` as whole words (or its plural, possessive)."""
+        return f" {phrase} " in text or f" {phrase}'s " in text or f" {phrase}s " in text
 
     def scores(self, command: str) -> list[tuple[str, float]]:
         """Semantic similarity of the command to every known skill (max over phrasings), best first."""
@@ -328,7 +343,8 @@ class SkillMatcher:
 
     def match(self, command: str) -> Match:
         """The unique micro skill meant by `command`; raises UnknownSkillError with the top-3 otherwise
-        (a semantic match the command `contradicts` too; at once, without the text model, for a command with
+        (a semantic match the command `contradicts`, or that names another known object in place of one of
+        the skill's, too; at once, without the text model, for a command with
         no words or over MAX_COMMAND_CHARS)."""
         too_long = isinstance(command, str) and len(command) > MAX_COMMAND_CHARS
         if too_long or not normalise(command):
@@ -348,6 +364,7 @@ class SkillMatcher:
             ranked = named
         best_skill, best = ranked[0]
         runner_up = ranked[1][1] if len(ranked) > 1 else -1.0
-        if best >= self.threshold and best - runner_up >= self.margin and not contradicts(command, best_skill):
+        if (best >= self.threshold and best - runner_up >= self.margin and not contradicts(command, best_skill)
+                and not self._names_another_object(text, best_skill)):
             return Match(best_skill, "semantic", best)
         raise UnknownSkillError(command, [s for s, _ in ranked[:3]])
