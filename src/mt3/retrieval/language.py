@@ -5,8 +5,8 @@ it normalises case and punctuation, drops politeness and articles, and rewrites 
 preposition synonyms into the canonical "<verb> <object> [<preposition> <object>]" form.
 `SkillMatcher` looks the parsed skill up among the known skills and, only when that fails,
 falls back to MiniLM sentence embeddings, accepting a skill only above a threshold, with a
-margin over the runner-up, and when the command does not say its opposite (`contradicts`).
-Otherwise it raises `UnknownSkillError` with the closest skills.
+margin over the runner-up, and when the command neither says its opposite (`contradicts`) nor
+names another taught object in place of one of its own. Otherwise it raises `UnknownSkillError` with the closest skills.
 """
 from __future__ import annotations
 
@@ -173,7 +173,7 @@ def contradicts(command: str, skill: str) -> bool:
             return True
     c, s = try_parse(command), try_parse(skill)
     return bool(c and s and c.macro == s.macro and len(c.objects) == 2 and c.skill != s.skill
-                and [normalise(o) for o in c.objects] == [normalise(o) for o in s.objects])
+                and c.objects == s.objects)
 
 
 def try_parse(text: str) -> ParsedCommand | None:
@@ -267,6 +267,7 @@ class SkillMatcher:
                 noun = (nouns or {}).get(skill)
                 if noun and len(canon.objects) == 1:
                     self._one_object[skill] = (canon.macro, normalise(noun.replace("_", " ")))
+        self._all_objects = {o for objects in self._objects.values() for o in objects}
         said: dict[str, set[str]] = {}   # a demo's own command (and its parse) is an exact phrase of its skill
         for skill in self.skills:
             for text in (descriptions or {}).get(skill, ()):
@@ -319,8 +320,7 @@ class SkillMatcher:
         mine = self._objects.get(skill, [])
         if mine and self._names_objects(text, skill):
             return False
-        others = {o for objects in self._objects.values() for o in objects} - set(mine)
-        return any(self._names(text, o) for o in others if not any(o in m.split() for m in mine))
+        return any(self._names(text, o) for o in self._all_objects - set(mine) if not any(o in m.split() for m in mine))
 
     @staticmethod
     def _names(text: str, phrase: str) -> bool:
