@@ -123,3 +123,23 @@ def test_the_search_stops_at_its_collision_check_budget():
         plan_path(np.array([-0.5, -0.5]), np.array([0.5, 0.5]), LO, HI, boxed,
                   PlannerConfig(max_checks=2000, time_limit_s=60.0))
     assert 2000 < len(checks) < 2000 + 500     # stopped within an iteration past the budget
+
+
+@pytest.mark.timeout(60)   # the unbounded simplifier took minutes here (seed 4)
+def test_simplifying_a_path_through_a_maze_stays_cheap():
+    """Near obstacles the B-spline smoothing's subdivisions outlive the vertex reduction; the states
+    (and the square cost of collapsing them) must not grow round after round."""
+    walls = [(0.2, 0.0, 0.75), (0.4, 0.25, 1.0), (0.6, 0.0, 0.75), (0.8, 0.25, 1.0)]   # x, y from, y to
+    budget, checks = 100_000, [0]
+
+    def free(q: np.ndarray) -> bool:
+        checks[0] += 1   # past the budget every state is in collision: the simplifier then changes nothing
+        return checks[0] <= budget and not any(abs(q[0] - x) < 0.02 and lo <= q[1] <= hi for x, lo, hi in walls)
+
+    for seed in range(6):
+        checks[0] = 0
+        path = plan_path(np.array([0.1, 0.5]), np.array([0.9, 0.5]), np.zeros(2), np.ones(2), free,
+                         PlannerConfig(resolution=0.005, max_checks=50_000), seed=seed)
+        assert checks[0] < budget, f"seed {seed}: {checks[0]} collision checks"
+        assert len(path) < 40
+        np.testing.assert_allclose(path[[0, -1]], [[0.1, 0.5], [0.9, 0.5]])

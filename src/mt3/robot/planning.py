@@ -34,7 +34,7 @@ class PlannerConfig:
     state validity checks (a MuJoCo check takes 30-90 us on one core, so 25,000 is 1-2 s; RRTConnect
     stops at the first iteration past it); time_limit_s: a wall-clock safety net above it.
     simplify_rounds: at most this many rounds of shortcutting, B-spline smoothing and vertex reduction
-    (stops early once a round changes nothing)."""
+    (a round that does not leave a shorter valid path is undone and ends them; so does one that adds states)."""
 
     time_limit_s: float = 10.0
     max_checks: int = 25_000
@@ -91,11 +91,13 @@ def _check_budget(checks: list[int], max_checks: int, time_limit_s: float) -> ob
 def _simplify(path: og.PathGeometric, simplifier: og.PathSimplifier, rounds: int) -> og.PathGeometric:
     """Shorten `path` with OMPL's path simplifier for at most `rounds` rounds (no time limit, so the
     result depends on the random stream only): partial shortcuts, B-spline smoothing (each move
-    collision-checked), vertex reduction, collapsing of close vertices. A round that leaves the path
-    as it was ends the loop; an invalid result gives way to the unsimplified path."""
-    raw = og.PathGeometric(path)
+    collision-checked), vertex reduction, collapsing of close vertices. A round's path is kept when it
+    is valid and shorter, else the path before it is returned; a round that leaves more states than
+    it found is the last. (Near obstacles the smoothing's subdivisions outlive the vertex reduction:
+    the states grew round after round, and collapsing close vertices costs their square, so one
+    plan of over a thousand states took minutes and gigabytes.)"""
     for _ in range(rounds):
-        before = path.length(), path.getStateCount()
+        before = og.PathGeometric(path)
         for _ in range(6):
             if not simplifier.partialShortcutPath(path):
                 break
@@ -105,10 +107,10 @@ def _simplify(path: og.PathGeometric, simplifier: og.PathSimplifier, rounds: int
         for _ in range(5):
             if not simplifier.reduceVertices(path):
                 break
-        if (path.length(), path.getStateCount()) == before:
-            break
-    if not path.check():
-        return raw
+        if not (path.length() < before.length() and path.check()):
+            return before
+        if path.getStateCount() > before.getStateCount():
+            return path
     return path
 
 
