@@ -157,6 +157,27 @@ def test_the_default_workers_keep_a_small_run_in_process(monkeypatch):
     assert parallel.default_workers() == 6          # memory-bound: 2 GiB per worker
 
 
+def test_a_jobs_garbage_cycles_are_collected_and_the_rest_frozen_until_the_run_ends():
+    import gc
+    import weakref
+
+    class Node:
+        pass
+
+    def job(_):
+        a, b = Node(), Node()
+        a.other, b.other = b, a                  # a cycle: only the collector frees it
+        return weakref.ref(a)
+
+    with executor(workers=1) as ex:
+        runs = ex.map(job, [(0,), (1,)])
+        _, first = next(runs)
+        assert first() is None                   # collected right after its job
+        assert gc.get_freeze_count() > 0         # what survived is not walked again by the next job's collection
+        list(runs)
+    assert gc.get_freeze_count() == 0            # the process collects as usual after the run
+
+
 def test_one_worker_runs_in_process_without_ray():
     with executor(workers=1) as ex:
         assert ex.backend == "in-process"

@@ -75,8 +75,11 @@ def default_workers(jobs: int | None = None) -> int:
 
 def release_memory() -> None:
     """Collect garbage and hand the C heap's free pages back to the OS (glibc `malloc_trim`), so a
-    long-lived worker does not grow from one simulated world to the next."""
+    long-lived worker does not grow from one simulated world to the next. What survives is frozen
+    (`gc.freeze`): the next collection walks only the objects made since, not the policies, models
+    and stores of the worker (a full collection over them took 0.2-0.6 s per job, a tenth of a run)."""
     gc.collect()
+    gc.freeze()
     try:
         ctypes.CDLL("libc.so.6").malloc_trim(0)
     except (OSError, AttributeError):  # not glibc
@@ -107,10 +110,13 @@ class InProcess:
         self.memory_mb: dict[int, dict[str, float]] = {}
 
     def map(self, fn: Callable[..., Any], jobs: Sequence[tuple]) -> Iterator[tuple[int, Any]]:
-        for index, args in enumerate(jobs):
-            result, pid, memory = _call(fn, tuple(args))
-            _note(self.memory_mb, pid, memory)
-            yield index, result
+        try:
+            for index, args in enumerate(jobs):
+                result, pid, memory = _call(fn, tuple(args))
+                _note(self.memory_mb, pid, memory)
+                yield index, result
+        finally:
+            gc.unfreeze()   # this process goes on after the run: its garbage is collected as usual again
 
 
 class RayExecutor:
