@@ -77,7 +77,7 @@ def release_memory() -> None:
     """Collect garbage and hand the C heap's free pages back to the OS (glibc `malloc_trim`), so a
     long-lived worker does not grow from one simulated world to the next. What survives is frozen
     (`gc.freeze`): the next collection walks only the objects made since, not the policies, models
-    and stores of the worker (a full collection over them took 0.2-0.6 s per job, a tenth of a run)."""
+    and stores of the worker (a full collection over those took 0.2-0.6 s after each job)."""
     gc.collect()
     gc.freeze()
     try:
