@@ -6,7 +6,8 @@ preposition synonyms into the canonical "<verb> <object> [<preposition> <object>
 `SkillMatcher` looks the parsed skill up among the known skills and, only when that fails,
 falls back to MiniLM sentence embeddings, accepting a skill only above a threshold, with a
 margin over the runner-up, and when the command neither says its opposite (`contradicts`) nor
-names another taught object in place of one of its own. Otherwise it raises `UnknownSkillError` with the closest skills.
+names another taught object in place of one of its own. Otherwise it raises `UnknownSkillError`
+with the closest skills.
 """
 from __future__ import annotations
 
