@@ -77,8 +77,9 @@ class LearnedSegmenter:
             raise SegmentationFailed(f"no {object_name!r} found in the image (highest probability "
                                      f"{float(prob.max()):.2f} < {self.threshold})")
         valid = np.asarray(observation.depth) > 0
-        mass = ndimage.sum_labels(prob, regions, index=np.arange(1, n + 1))
-        pixels = ndimage.sum_labels(valid, regions, index=np.arange(1, n + 1))
+        flat = regions.ravel()   # per region 1..n: its probability mass, its pixels with depth (one pass each)
+        mass = np.bincount(flat, weights=prob.ravel(), minlength=n + 1)[1:]
+        pixels = np.bincount(flat, weights=valid.ravel(), minlength=n + 1)[1:]
         order = np.argsort(-mass, kind="stable")
         if pixels[order[0]] < self.min_pixels:
             raise SegmentationFailed(f"the {object_name!r} found covers {int(pixels[order[0]])} pixels with depth "
