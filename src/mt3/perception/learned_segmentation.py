@@ -60,9 +60,10 @@ class LearnedSegmenter:
             raise ConfigError(f"object_name must be a non-empty noun such as 'mug', got {object_name!r}")
         cfg = self.model.config
         H, W = depth.shape
-        image = image_tensor(torch.as_tensor(rgb)[None], torch.as_tensor(depth)[None])
-        small = torch.cat([F.interpolate(image[:, :3], size=(cfg.height, cfg.width), mode="area"),
-                           F.interpolate(image[:, 3:], size=(cfg.height, cfg.width), mode="nearest")], dim=1)
+        size = (cfg.height, cfg.width)   # resized as the training views were: area for RGB, nearest for depth
+        rgb_small = F.interpolate(torch.as_tensor(rgb).permute(2, 0, 1)[None].float(), size=size, mode="area")
+        depth_small = F.interpolate(torch.as_tensor(depth, dtype=torch.float32)[None, None], size=size, mode="nearest")
+        small = image_tensor(rgb_small.round().to(torch.uint8).permute(0, 2, 3, 1), depth_small[:, 0])
         text = torch.as_tensor(self.text.embed(noun_text(label)), device=self.device)
         logits = self.model(small.to(self.device), text)
         prob = torch.sigmoid(F.interpolate(logits[:, None], size=(H, W), mode="bilinear", align_corners=False))
