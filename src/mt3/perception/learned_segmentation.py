@@ -18,7 +18,7 @@ import torch.nn.functional as F
 from scipy import ndimage
 
 from mt3.errors import ConfigError, SegmentationFailed
-from mt3.perception.models.segmenter_net import SegmenterNet, image_tensor, noun_text
+from mt3.perception.models.segmenter_net import SegmenterNet, image_tensor, noun_text, resized_frame
 from mt3.perception.segmentation import SEGMENTERS, Prefer, frame_arrays, normalise_label
 from mt3.retrieval.text_embedding import TextEmbedder
 from mt3.robot.protocol import Observation
@@ -60,10 +60,8 @@ class LearnedSegmenter:
             raise ConfigError(f"object_name must be a non-empty noun such as 'mug', got {object_name!r}")
         cfg = self.model.config
         H, W = depth.shape
-        size = (cfg.height, cfg.width)   # resized as the training views were: area for RGB, nearest for depth
-        rgb_small = F.interpolate(torch.as_tensor(rgb).permute(2, 0, 1)[None].float(), size=size, mode="area")
-        depth_small = F.interpolate(torch.as_tensor(depth, dtype=torch.float32)[None, None], size=size, mode="nearest")
-        small = image_tensor(rgb_small.round().to(torch.uint8).permute(0, 2, 3, 1), depth_small[:, 0])
+        small = image_tensor(*resized_frame(torch.as_tensor(rgb)[None], torch.as_tensor(depth)[None],
+                                            cfg.height, cfg.width))
         text = torch.as_tensor(self.text.embed(noun_text(label)), device=self.device)
         logits = self.model(small.to(self.device), text)
         prob = torch.sigmoid(F.interpolate(logits[:, None], size=(H, W), mode="bilinear", align_corners=False))

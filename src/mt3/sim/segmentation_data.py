@@ -28,6 +28,7 @@ from mt3.config import plain_fields
 from mt3.errors import ConfigError, SimError
 from mt3.geometry import se3
 from mt3.sim import objects
+from mt3.perception.models.segmenter_net import resized_frame
 from mt3.sim.camera import CameraConfig, mujoco_camera_quat_wxyz
 from mt3.sim.objects.base import TRAINING_SEED
 from mt3.sim.randomization import DomainRandomization, noisy_depth, sample_camera
@@ -187,13 +188,10 @@ def _view_camera(config: SegmentationDataConfig, rng: np.random.Generator) -> Ca
     return sample_camera(config.randomization, centre, rng)
 
 
-def _resize(image: np.ndarray, width: int, height: int, nearest: bool) -> np.ndarray:
-    t = torch.as_tensor(np.ascontiguousarray(image)).float()
-    t = t[None, None] if t.ndim == 2 else t.permute(2, 0, 1)[None]
-    mode = "nearest" if nearest else "area"
-    out = torch.nn.functional.interpolate(t, size=(height, width), mode=mode)[0]
-    out = out[0] if image.ndim == 2 else out.permute(1, 2, 0)
-    return out.numpy()
+def _nearest(labels: np.ndarray, width: int, height: int) -> np.ndarray:
+    """(H, W) uint8 label image nearest-resized to (height, width), as `resized_frame` resizes depth."""
+    t = torch.as_tensor(np.ascontiguousarray(labels)).float()[None, None]
+    return torch.nn.functional.interpolate(t, size=(height, width), mode="nearest")[0, 0].numpy().astype(np.uint8)
 
 
 def render_scene(config: SegmentationDataConfig, indices: range, rng: np.random.Generator):
@@ -211,9 +209,10 @@ def render_scene(config: SegmentationDataConfig, indices: range, rng: np.random.
             for name, k in index.items():
                 labels[obs.masks[name]] = k
             depth = noisy_depth(obs.depth, config.randomization, rng)
-            views.append((_resize(obs.rgb, config.width, config.height, False).round().astype(np.uint8),
-                          _resize(depth, config.width, config.height, True).astype(np.float16),
-                          _resize(labels, config.width, config.height, True).astype(np.uint8)))
+            rgb_small, depth_small = resized_frame(torch.as_tensor(obs.rgb)[None], torch.as_tensor(depth)[None],
+                                                   config.height, config.width)
+            views.append((rgb_small[0].numpy(), depth_small[0].numpy().astype(np.float16),
+                          _nearest(labels, config.width, config.height)))
         return views, cats
     finally:
         world.close()

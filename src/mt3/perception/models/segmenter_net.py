@@ -82,6 +82,15 @@ def noun_text(name: str) -> str:
     return " ".join(str(name).replace("_", " ").lower().split())
 
 
+def resized_frame(rgb: Tensor, depth: Tensor, height: int, width: int) -> tuple[Tensor, Tensor]:
+    """A frame at the network's size, as every view is made, in training and at inference: rgb (B, H, W, 3)
+    uint8 area-resized and rounded -> (B, height, width, 3) uint8; depth (B, H, W) metres nearest-resized
+    (no depth blended across an edge) -> (B, height, width) float32."""
+    rgb_small = F.interpolate(rgb.permute(0, 3, 1, 2).float(), size=(height, width), mode="area")
+    depth_small = F.interpolate(depth.float()[:, None], size=(height, width), mode="nearest")[:, 0]
+    return rgb_small.round().to(torch.uint8).permute(0, 2, 3, 1), depth_small
+
+
 def image_tensor(rgb: Tensor, depth: Tensor) -> Tensor:
     """(B, 5, H, W) network input from rgb (B, H, W, 3) uint8 and depth (B, H, W) float metres (0 = invalid)."""
     depth = depth.float()
