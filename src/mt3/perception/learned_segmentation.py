@@ -45,7 +45,7 @@ class LearnedSegmenter:
                 f"learned-{hashlib.sha1(path.read_bytes()).hexdigest()[:8]}"
         else:
             self.name = "learned-custom"
-        self.model = model.to(device).eval()
+        self.model = model.to(device).eval().to(memory_format=torch.channels_last)   # faster convolutions on CPU
         self.device = torch.device(device)
         self.threshold, self.min_pixels = float(threshold), int(min_pixels)
         self.candidate_share, self.max_candidates = float(candidate_share), int(max_candidates)
@@ -63,7 +63,7 @@ class LearnedSegmenter:
         small = image_tensor(*resized_frame(torch.as_tensor(rgb)[None], torch.as_tensor(depth)[None],
                                             cfg.height, cfg.width))
         text = torch.as_tensor(self.text.embed(noun_text(label)), device=self.device)
-        logits = self.model(small.to(self.device), text)
+        logits = self.model(small.to(self.device).contiguous(memory_format=torch.channels_last), text)
         prob = torch.sigmoid(F.interpolate(logits[:, None], size=(H, W), mode="bilinear", align_corners=False))
         return prob[0, 0].cpu().numpy()
 
