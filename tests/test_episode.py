@@ -91,6 +91,8 @@ def test_distractors_hide_at_most_thirty_percent_of_the_target():
         try:
             fractions.append(ep.world.hidden_fraction("mug"))
             assert fractions[-1] == ep.info["hidden_fraction"] <= 0.3 + 1e-3
+            assert ep.info["same_category"] == sum(o.category == "mug" for n, o in ep.world.objects.items() if n != "mug")
+            assert 1 <= ep.info["same_category"] <= 2
         finally:
             ep.world.close()
 

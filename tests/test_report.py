@@ -101,3 +101,22 @@ def test_decision_stages_per_method_and_without_the_added_checks():
     assert cells[9] == "105 / 141"                # decision less camera and recognizer
     assert not any(line.startswith("| mtact |") for line in lines)   # it times no stages
     assert "without checks" in render_markdown(recs, {})
+
+
+def test_success_is_split_by_scenes_whose_noun_names_several_objects():
+    from mt3.eval.report import ambiguity_lines
+
+    recs = _records()
+    assert ambiguity_lines(recs) == []                      # older records do not say
+    for i, r in enumerate(recs):
+        r["same_category"] = 1 if i % 4 == 0 else 0
+    lines = ambiguity_lines(recs)
+    row = next(line for line in lines if line.startswith("| mt3 |"))
+    mt3 = [r for r in recs if r["method"] == "mt3"]
+    with_kin = [r for r in mt3 if r["same_category"]]
+    assert f"({sum(r['success'] for r in with_kin)}/{len(with_kin)})" in row.split("|")[2]
+    assert f"({sum(r['success'] for r in mt3 if not r['same_category'])}/{len(mt3) - len(with_kin)})" in row.split("|")[3]
+    assert "several objects" in render_markdown(recs, {})
+    for r in recs:
+        r["same_category"] = 0
+    assert ambiguity_lines(recs) == []                      # no scene was ambiguous

@@ -158,7 +158,7 @@ def evaluate_episode(policy: Any, method: str, suite: Any, task: Any, k: int, st
                   "secondary": None if task.secondary is None else instance_seed(
                       task.secondary.category, task.secondary.index, task.secondary.seed),
                   "scene": suite.scene_seed(task, stream)},
-        "hidden_fraction": episode.info.get("hidden_fraction"),
+        "hidden_fraction": episode.info.get("hidden_fraction"), "same_category": episode.info.get("same_category"),
         "fault": setup.fault, "fault_params": None if fault is None else fault.params,
         "moved": bool(moved), "unsafe": bool(unsafe), "wrong_decision": wrong,
         "safety": safety_record(robot) if isinstance(robot, SafetyMonitor) else None,

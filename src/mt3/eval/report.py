@@ -113,6 +113,24 @@ def decision_stage_lines(records: list[dict[str, Any]]) -> list[str]:
             "|---|---|" + "---|" * (len(DECISION_STAGES) + 1), *rows]
 
 
+def ambiguity_lines(records: list[dict[str, Any]]) -> list[str]:
+    """Success per method in scenes that hold other instances of the target's category (`same_category`
+    > 0: the command's noun names them too) and in those that hold none; [] when no record says."""
+    known = [r for r in records if r.get("same_category") is not None]
+    if not any(r["same_category"] for r in known):
+        return []
+    lines = ["", "## Scenes where the noun names several objects", "",
+             "A scene may hold other instances of the target's category; the command names them too, and the "
+             "success check counts only the target (for a seen task, the demonstrated instance). With "
+             "ground-truth masks a method is told which one it is.", "",
+             "| method | with another instance of the target's category | without |", "|---|---|---|"]
+    for m in _methods(known):
+        mine = [r for r in known if r["method"] == m]
+        lines.append(f"| {m} | {proportion(r for r in mine if r['same_category'])} | "
+                     f"{proportion(r for r in mine if not r['same_category'])} |")
+    return lines
+
+
 def _ms(q: dict[str, float] | None) -> str:
     return "n/a" if q is None else f"{1000 * q['median']:.0f} / {1000 * q['p90']:.0f}"
 
@@ -177,6 +195,7 @@ def render_markdown(records: list[dict[str, Any]], config: dict[str, Any]) -> st
         f = summary[m]["failures"]
         lines.append(f"| {m} | " + " | ".join(str(f.get(s, 0)) for s in STAGES) + " |")
     lines += cause_lines(records)
+    lines += ambiguity_lines(records)
     lines += ["", "## Timings (median / p90, ms)", "",
               "| method | decision | planning | motion | episode |", "|---|---|---|---|---|"]
     for m in methods:

@@ -37,7 +37,9 @@ class Episode:
     """A built world + robot for one task, ready to run (robot at home, physics settled).
 
     command: the instruction of this episode; T_tcp_held: (4, 4) the held object's pose in the
-    TCP frame after the grasp settled (None without a held object)."""
+    TCP frame after the grasp settled (None without a held object). info: the scene's object count
+    (`n_objects`), the share of the target's pixels its distractors hide (`hidden_fraction`) and how many other
+    instances of the target's category it holds (`same_category`: objects the command's noun names too)."""
 
     world: Any
     robot: Any
@@ -101,8 +103,9 @@ def make_episode(task: Task, rng: np.random.Generator, render: bool = True, dept
         monitor = task.skill.family.monitor(task.context(world))
         monitor.task_id = task.id
         world.monitors.append(monitor)
+    kin = sum(o.category == task.instance.category for o in objects[1:])   # the command cannot tell these apart
     return Episode(world, robot, task, phrasings[k], T_tcp_held,
-                   {"n_objects": len(objects), "hidden_fraction": round(hidden, 3)})
+                   {"n_objects": len(objects), "hidden_fraction": round(hidden, 3), "same_category": int(kin)})
 
 
 def teleport_arm(world: Any, robot: Any, T_world_ee: np.ndarray, carry: str | None = None) -> None:
