@@ -27,8 +27,8 @@ import torch
 from mt3.config import plain_fields
 from mt3.errors import ConfigError, SimError
 from mt3.geometry import se3
-from mt3.sim import objects
 from mt3.perception.models.segmenter_net import resized_frame
+from mt3.sim import objects
 from mt3.sim.camera import CameraConfig, mujoco_camera_quat_wxyz
 from mt3.sim.objects.base import TRAINING_SEED
 from mt3.sim.randomization import DomainRandomization, noisy_depth, sample_camera
