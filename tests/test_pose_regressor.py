@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from mt3.geometry import symmetry
+from mt3.geometry import pointcloud, symmetry
 from mt3.perception.models.pose_regressor import (PoseRegressor, PoseRegressorConfig, compose_delta,
                                                   pose_loss, pose_targets, symmetric_targets,
                                                   translation_residual)
@@ -226,10 +226,49 @@ def test_learned_estimator_falls_back_to_registration_when_its_proposals_fail():
         OffBy90(model, LearnedPoseConfig(fallback=False)).estimate(demo, live)
 
 
+def test_learned_estimator_caps_only_large_clouds_for_gicp_by_default():
+    """A large object (an L three times the size: over 2,048 voxels at 5 mm) reaches GICP as a 2,048-point
+    subset of each cloud, and its known transform is still recovered; with gicp_max_points=None GICP
+    sees every voxel."""
+    from mt3.perception.learned import LearnedPoseConfig, LearnedPoseEstimator
+
+    rng = np.random.default_rng(8)
+    demo = (3 * l_shape(rng, 40000) + [0.55, 0.05, -0.1]).astype(np.float32)
+    T = np.eye(4)
+    T[:3, :3] = rotz(2.2)
+    T[:3, 3] = [0.6, -0.1, -0.1] - rotz(2.2) @ [0.55, 0.05, -0.1]
+    live = (demo @ T[:3, :3].T + T[:3, 3]).astype(np.float32)
+    voxels = [len(pointcloud.voxel_downsample(c, 0.005)) for c in (demo, live)]
+    assert min(voxels) > 2048
+
+    class Near(LearnedPoseEstimator):   # the regressor's proposal: the true pose, turned by 3 degrees
+        refined: list = []
+
+        def regress(self, points_demo_world, points_live_world, k=None):
+            near = T.copy()
+            near[:3, :3] = rotz(2.2 + math.radians(3))
+            near[:3, 3] = live.mean(0) - near[:3, :3] @ demo.mean(0)
+            return near[None]
+
+        def refine(self, init, src_o3d, tgt_o3d, center):
+            self.refined.append((len(src_o3d.points), len(tgt_o3d.points)))
+            return super().refine(init, src_o3d, tgt_o3d, center)
+
+    model = PoseRegressor(PoseRegressorConfig(**TINY))
+    capped, whole = Near(model), Near(model, LearnedPoseConfig(gicp_max_points=None))
+    capped.refined, whole.refined = [], []
+    for est, sizes in ((capped, (2048, 2048)), (whole, tuple(voxels))):
+        result = est.estimate(demo, live)
+        assert est.refined == [sizes] and result.source == "learned"
+        moved = demo @ result.T_delta[:3, :3].T + result.T_delta[:3, 3]
+        assert np.linalg.norm(moved - live, axis=1).mean() < 3e-3 and result.fitness > 0.9, sizes
+
+
 def test_learned_estimator_speed_ups_take_the_first_hypothesis_that_fits_and_cap_the_clouds():
     """With accept_fitness, a first hypothesis that overlaps well is taken without refining the second;
     a poor first one (90 deg off) gets the second refined, which wins. With gicp_max_points, GICP sees at
-    most that many points per cloud. By default both hypotheses are refined and GICP sees every voxel."""
+    most that many points per cloud. By default both hypotheses are refined and GICP sees every voxel of
+    a cloud this small."""
     from mt3.perception.learned import LearnedPoseConfig, LearnedPoseEstimator
 
     rng = np.random.default_rng(6)
@@ -253,7 +292,8 @@ def test_learned_estimator_speed_ups_take_the_first_hypothesis_that_fits_and_cap
     default = Scripted(model)
     default.order, default.refined = (T, wrong), []
     assert default.estimate(demo, live).fitness > 0.9 and len(default.refined) == 2
-    assert min(min(n) for n in default.refined) > 300
+    voxels = [len(pointcloud.voxel_downsample(c, 0.005)) for c in (demo, live)]
+    assert default.refined == [tuple(voxels)] * 2 and max(voxels) < 2048
     est = Scripted(model, LearnedPoseConfig(gicp_max_points=300, accept_fitness=0.8))
     est.order, est.refined = (T, wrong), []
     first = est.estimate(demo, live)
