@@ -226,10 +226,10 @@ def test_learned_estimator_falls_back_to_registration_when_its_proposals_fail():
         OffBy90(model, LearnedPoseConfig(fallback=False)).estimate(demo, live)
 
 
-def test_learned_estimator_caps_only_large_clouds_for_gicp_by_default():
-    """A large object (an L three times the size: over 2,048 voxels at 5 mm) reaches GICP as a 2,048-point
-    subset of each cloud, and its known transform is still recovered; with gicp_max_points=None GICP
-    sees every voxel."""
+def test_learned_estimator_caps_large_clouds_for_gicp():
+    """With gicp_max_points=2048 a large object (an L three times the size: over 2,048 voxels at 5 mm)
+    reaches GICP as a 2,048-point subset of each cloud, and its known transform is still recovered; by
+    default GICP sees every voxel."""
     from mt3.perception.learned import LearnedPoseConfig, LearnedPoseEstimator
 
     rng = np.random.default_rng(8)
@@ -255,7 +255,7 @@ def test_learned_estimator_caps_only_large_clouds_for_gicp_by_default():
             return super().refine(init, src_o3d, tgt_o3d, center)
 
     model = PoseRegressor(PoseRegressorConfig(**TINY))
-    capped, whole = Near(model), Near(model, LearnedPoseConfig(gicp_max_points=None))
+    capped, whole = Near(model, LearnedPoseConfig(gicp_max_points=2048)), Near(model)
     capped.refined, whole.refined = [], []
     for est, sizes in ((capped, (2048, 2048)), (whole, tuple(voxels))):
         result = est.estimate(demo, live)
@@ -267,8 +267,7 @@ def test_learned_estimator_caps_only_large_clouds_for_gicp_by_default():
 def test_learned_estimator_speed_ups_take_the_first_hypothesis_that_fits_and_cap_the_clouds():
     """With accept_fitness, a first hypothesis that overlaps well is taken without refining the second;
     a poor first one (90 deg off) gets the second refined, which wins. With gicp_max_points, GICP sees at
-    most that many points per cloud. By default both hypotheses are refined and GICP sees every voxel of
-    a cloud this small."""
+    most that many points per cloud. By default both hypotheses are refined and GICP sees every voxel."""
     from mt3.perception.learned import LearnedPoseConfig, LearnedPoseEstimator
 
     rng = np.random.default_rng(6)
@@ -293,7 +292,7 @@ def test_learned_estimator_speed_ups_take_the_first_hypothesis_that_fits_and_cap
     default.order, default.refined = (T, wrong), []
     assert default.estimate(demo, live).fitness > 0.9 and len(default.refined) == 2
     voxels = [len(pointcloud.voxel_downsample(c, 0.005)) for c in (demo, live)]
-    assert default.refined == [tuple(voxels)] * 2 and max(voxels) < 2048
+    assert default.refined == [tuple(voxels)] * 2
     est = Scripted(model, LearnedPoseConfig(gicp_max_points=300, accept_fitness=0.8))
     est.order, est.refined = (T, wrong), []
     first = est.estimate(demo, live)

@@ -85,18 +85,19 @@ class LearnedPoseConfig:
     search also runs when the best overlap is below this fitness (though above the refusal
     threshold), where a wrong proposal can still pass the check.
 
-    ``gicp_max_points``: GICP sees at most this many points of each cloud, a fixed random subset (the
-    overlap is still measured on every voxel). The default 2048 leaves small and medium objects as
-    they are and bounds large ones (a sink, a drawer, a cloth: up to 12,000 voxels at 5 mm), where GICP
-    took most of the decision's time; None: every voxel. ``accept_fitness`` (off by default): the
+    Two speed-ups, off by default (the README's *Learned perception* measures them):
+    ``gicp_max_points`` caps each cloud GICP sees to a fixed random subset (the overlap is still
+    measured on every voxel); at 2048 it leaves small and medium objects as they are and cuts the
+    pose estimate of large ones (a sink, a drawer, a cloth: up to 12,000 voxels) from a median of
+    about 220 ms to 135 ms, but flat cloths then align about 0.5 mm worse and 3 cloth folds of the
+    quick suite's seeds 0-2 failed (342 against 344 successes in 558). With ``accept_fitness`` the
     hypotheses are refined in order of probability and the first whose overlap reaches that fitness
-    (within the RMSE bound) is taken without refining the rest; with a cap of 1024 it halves the time
-    in shifted worlds, but a near-symmetric object (a cloth, a zipper pouch) then loses the
-    better-fitting of its two hypotheses: 7 fewer quick-suite successes in 558 (the README's
-    *Learned perception*)."""
+    (within the RMSE bound) is taken without refining the rest. Together (1024, 0.8) they halve the
+    time in shifted worlds, but a near-symmetric object (a cloth, a zipper pouch) then loses the
+    better-fitting of its two hypotheses: 7 fewer quick-suite successes in 558."""
 
     n_hypotheses: int = 2
-    gicp_max_points: int | None = 2048
+    gicp_max_points: int | None = None
     accept_fitness: float | None = None
     max_yaw_correction_deg: float = 10.0
     registration: RegistrationConfig = field(default_factory=RegistrationConfig)
