@@ -27,7 +27,7 @@ import torch
 from mt3.config import plain_fields
 from mt3.errors import ConfigError, SimError
 from mt3.geometry import se3
-from mt3.perception.models.segmenter_net import resized_frame
+from mt3.perception.models.segmenter_net import nearest_resized, resized_frame
 from mt3.sim import objects
 from mt3.sim.camera import CameraConfig, mujoco_camera_quat_wxyz
 from mt3.sim.objects.base import TRAINING_SEED
@@ -188,12 +188,6 @@ def _view_camera(config: SegmentationDataConfig, rng: np.random.Generator) -> Ca
     return sample_camera(config.randomization, centre, rng)
 
 
-def _nearest(labels: np.ndarray, width: int, height: int) -> np.ndarray:
-    """(H, W) uint8 label image nearest-resized to (height, width), as `resized_frame` resizes depth."""
-    t = torch.as_tensor(np.ascontiguousarray(labels)).float()[None, None]
-    return torch.nn.functional.interpolate(t, size=(height, width), mode="nearest")[0, 0].numpy().astype(np.uint8)
-
-
 def render_scene(config: SegmentationDataConfig, indices: range, rng: np.random.Generator):
     """[(rgb, depth, labels)] views of one random scene, and the category of each label index."""
     scene, cats = scene_objects(config, indices, rng)
@@ -212,7 +206,8 @@ def render_scene(config: SegmentationDataConfig, indices: range, rng: np.random.
             rgb_small, depth_small = resized_frame(torch.as_tensor(obs.rgb)[None], torch.as_tensor(depth)[None],
                                                    config.height, config.width)
             views.append((rgb_small[0].numpy(), depth_small[0].numpy().astype(np.float16),
-                          _nearest(labels, config.width, config.height)))
+                          nearest_resized(torch.as_tensor(labels)[None], config.height, config.width)[0]
+                          .numpy().astype(np.uint8)))
         return views, cats
     finally:
         world.close()

@@ -87,8 +87,12 @@ def resized_frame(rgb: Tensor, depth: Tensor, height: int, width: int) -> tuple[
     uint8 area-resized and rounded -> (B, height, width, 3) uint8; depth (B, H, W) metres nearest-resized
     (no depth blended across an edge) -> (B, height, width) float32."""
     rgb_small = F.interpolate(rgb.permute(0, 3, 1, 2).float(), size=(height, width), mode="area")
-    depth_small = F.interpolate(depth.float()[:, None], size=(height, width), mode="nearest")[:, 0]
-    return rgb_small.round().to(torch.uint8).permute(0, 2, 3, 1), depth_small
+    return rgb_small.round().to(torch.uint8).permute(0, 2, 3, 1), nearest_resized(depth, height, width)
+
+
+def nearest_resized(image: Tensor, height: int, width: int) -> Tensor:
+    """A single-channel image (B, H, W) (depth, labels) nearest-resized to (B, height, width) float32."""
+    return F.interpolate(image.float()[:, None], size=(height, width), mode="nearest")[:, 0]
 
 
 def image_tensor(rgb: Tensor, depth: Tensor) -> Tensor:
