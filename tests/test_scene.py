@@ -66,6 +66,21 @@ def test_objects_rest_on_the_table(world):
     assert not world.gripper_contacts("cube")
 
 
+def test_resting_objects_sleep_and_contact_queries_wake_them(world):
+    """MuJoCo's island sleeping: at rest the objects' trees sleep and keep no contacts, the robot's never
+    does; a contact query wakes the world, so it still sees the cube on the table."""
+    world.reset()
+    world.step(300)
+    m, d = world.model, world.data
+    assert m.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    cube, robot = m.body_treeid[m.body("cube").id], m.dof_treeid[world.arm_dof_adr[0]]
+    assert d.tree_asleep[cube] >= 0 and d.tree_asleep[robot] < 0
+    cube_geoms = np.flatnonzero(m.geom_bodyid == m.body("cube").id)
+    assert not np.isin(d.contact.geom[:d.ncon], cube_geoms).any()
+    assert world.contacts_between("cube", "table")
+    assert d.tree_asleep[cube] < 0
+
+
 def test_same_seed_same_model_and_state():
     a, b = build_world(scene(), seed=3, render=False), build_world(scene(), seed=3, render=False)
     for field in ("qpos0", "body_pos", "body_quat", "geom_size", "actuator_gainprm"):

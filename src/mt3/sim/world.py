@@ -53,6 +53,10 @@ class SimWorld:
                  depth_noise: bool = False, render: bool = True,
                  camera: CameraConfig | None = None, spec: mujoco.MjSpec | None = None):
         self.model = model
+        # MuJoCo's island sleeping: a tree at rest (below opt.sleep_tolerance) is left out of the dynamics
+        # and collision detection until an awake tree touches it, so a scene's resting distractors cost
+        # nearly nothing. The compiler never lets an actuated tree (the robot) sleep.
+        model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
         #: The spec `model` was compiled from (None if unknown): planners compile copies of it
         #: with extra collision geometry (`mt3.sim.observed_scene`).
         self.spec = spec
@@ -135,11 +139,24 @@ class SimWorld:
         self._sync()
 
     def _sync(self) -> None:
-        """Forward after an external edit, round-tripping the state so that the live data is
-        exactly what `set_state(get_state())` gives (MuJoCo otherwise keeps a different
-        warm start, and a replay from a recorded state would not be bit-identical)."""
-        mujoco.mj_forward(self.model, self.data)
-        self.set_state(self.get_state())
+        """Forward after an external edit, with every tree woken (an edit may move a sleeping or a
+        welded body, whose pose a forward with sleeping on leaves as it was), round-tripping the state
+        so that the live data is exactly what `set_state(get_state())` gives (MuJoCo otherwise keeps
+        a different warm start, and a replay from a recorded state would not be bit-identical)."""
+        flags = self.model.opt.enableflags
+        self.model.opt.enableflags = flags & ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+        try:
+            mujoco.mj_forward(self.model, self.data)
+            self.set_state(self.get_state())
+        finally:
+            self.model.opt.enableflags = flags
+
+    def wake(self) -> None:
+        """Wake every sleeping tree and recompute the contacts: a sleeping tree keeps none with static
+        geometry or with other sleeping trees (a ring asleep on its peg touches nothing), so contact
+        queries and success checks wake the world first."""
+        if self.data.ntree_awake < self.model.ntree:
+            self._sync()
 
     def step(self, n: int = 1) -> None:
         """n physics steps; every `monitors` callable sees the state after each control period."""
@@ -277,6 +294,7 @@ class SimWorld:
     def _contact_bodies(self) -> tuple[np.ndarray, np.ndarray]:
         """The two bodies of every contact; a flex side (geom -1: a cloth) counts as the body of
         the flex's first vertex, inside its object's subtree."""
+        self.wake()
         n = self.data.ncon
         if not n:
             return np.zeros(0, int), np.zeros(0, int)

@@ -128,6 +128,8 @@ class MicroSkill:
         return self.family.demonstrator(params, secondary_params, self.params)
 
     def success(self, world: Any, ctx: SkillContext) -> bool:
+        """The family's predicate on `world` with every tree awake (so every contact is in its data)."""
+        world.wake()
         return bool(self.family.success(world, ctx))
 
     def initial_joints(self, params: Any) -> dict[str, float]:
