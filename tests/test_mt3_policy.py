@@ -60,7 +60,7 @@ def test_plan_recovers_known_shift(store: DemoStore) -> None:
     trans, rot = _pose_error(plan.T_world_ee_align, T_true @ demo.T_world_ee[0])
     assert trans < 0.008 and rot < 2.0, (trans, rot)
     assert plan.fitness > 0.5 and plan.inlier_rmse < 0.006
-    for stage in ("language", "segment", "embed", "retrieve", "pose", "decision"):
+    for stage in ("language", "segment", "embed", "retrieve", "pose", "decision", "decision_cpu"):
         assert plan.timings[stage] >= 0.0
     assert plan.timings["decision"] >= plan.timings["pose"]
     assert plan.extras["match_method"] == "template"

@@ -90,7 +90,7 @@ def test_decision_stages_per_method_and_without_the_added_checks():
               "recognize": 0.040, "pose": 0.030}
     for i, r in enumerate(r for r in recs if r["method"] == "mt3"):
         t = {**stages, "pose": 0.030 + 0.01 * i}
-        r["plan"] = {"timings": {**t, "decision": sum(t.values())}}
+        r["plan"] = {"timings": {**t, "decision": sum(t.values()), "decision_cpu": 0.1 + 0.01 * i}}
     recs.append({**recs[0], "plan": {"timings": {"language": 0.5}}})   # refused at the language step: no pose
     lines = decision_stage_lines(recs)
     row = next(line for line in lines if line.startswith("| mt3 |"))
@@ -99,6 +99,7 @@ def test_decision_stages_per_method_and_without_the_added_checks():
     assert cells[2] == "2 / 2" and cells[6] == "100 / 100" and cells[7] == "40 / 40"
     assert cells[8] == "75 / 111"                 # pose: 30..120 ms
     assert cells[9] == "105 / 141"                # decision less camera and recognizer
+    assert cells[10] == "145 / 181"               # CPU: 100..190 ms
     assert not any(line.startswith("| mtact |") for line in lines)   # it times no stages
     assert "without checks" in render_markdown(recs, {})
 

@@ -104,13 +104,17 @@ def decision_stage_lines(records: list[dict[str, Any]]) -> list[str]:
             continue
         cells = [_ms(_quantiles([t[k] for t in timed if k in t])) for k in DECISION_STAGES]
         core = _quantiles([t["decision"] - sum(t.get(k, 0.0) for k in ADDED_CHECKS) for t in timed])
-        rows.append(f"| {m} | {len(timed)} | " + " | ".join(cells) + f" | {_ms(core)} |")
+        cpu = [t["decision_cpu"] for t in timed if "decision_cpu" in t]
+        rows.append(f"| {m} | {len(timed)} | " + " | ".join(cells) + f" | {_ms(core)} | "
+                    + (_ms(_quantiles(cpu)) if cpu else "-") + " |")
     if not rows:
         return []
-    return ["", "Decision stages (median / p90, ms, over the plans that reached a pose estimate); *without checks*: "
-            "the decision less the camera drift check and the shape recognizer, which the paper's pipeline has not.",
-            "", "| method | plans | " + " | ".join(DECISION_STAGES) + " | without checks |",
-            "|---|---|" + "---|" * (len(DECISION_STAGES) + 1), *rows]
+    return ["", "Decision stages (median / p90, ms of wall time, over the plans that reached a pose estimate); "
+            "*without checks*: the decision less the camera drift check and the shape recognizer, which the paper's "
+            "pipeline has not; *CPU*: the whole decision's CPU time in its process, which other jobs on the machine "
+            "do not inflate as they do the wall times.",
+            "", "| method | plans | " + " | ".join(DECISION_STAGES) + " | without checks | CPU |",
+            "|---|---|" + "---|" * (len(DECISION_STAGES) + 2), *rows]
 
 
 def ambiguity_lines(records: list[dict[str, Any]]) -> list[str]:

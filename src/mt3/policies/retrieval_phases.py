@@ -170,7 +170,7 @@ class RetrievalAlignment:
 
     def reset(self, observation: Observation, command: str, plan: Plan) -> None:
         self._target = None
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         demo = self.retrieval.run(observation, command, plan)
         t = time.perf_counter()
         refused: list[tuple[str, RegistrationFailed]] = []
@@ -201,6 +201,7 @@ class RetrievalAlignment:
         plan.extras["rotation_center"] = center.tolist()
         plan.extras["pose_source"] = getattr(estimate, "source", "")
         plan.timings["decision"] = time.perf_counter() - t0
+        plan.timings["decision_cpu"] = time.process_time() - cpu0   # this process's CPU: blind to other jobs
         self._target = Action(plan.T_world_ee_align.copy(), float(demo.gripper[0]), mode="plan")
 
     def act(self, observation: Observation) -> Action | None:
