@@ -154,6 +154,21 @@ def test_a_trajectory_with_one_pose_in_the_table_is_refused_whole_before_any_mot
     assert robot.commands == []
 
 
+def test_servo_does_not_solve_again_the_poses_the_trajectory_check_found_reachable(robot):
+    m = monitor(robot)
+    solves = []
+    solve = m.reachability.solve
+    m.reachability.solve = lambda *args, **kw: solves.append(1) or solve(*args, **kw)
+    T = line(robot.ee_pose(), 0.005, 10)
+    m.check_trajectory(T, np.zeros(10), rate_hz=HZ)
+    assert len(solves) == 10
+    for pose in T[1:]:
+        m.servo(pose)
+    assert len(solves) == 10 and robot.commands == ["servo"] * 9
+    m.servo(shifted(T[-1], dx=0.005))   # a pose the check did not see is solved at its step
+    assert len(solves) == 11
+
+
 class OpenLoopPolicy:
     """A policy that commits to `motion` at reset, then servos along it."""
 

@@ -4,7 +4,8 @@ Each command is checked before it is passed on; a command that breaks a limit ra
 `mt3.errors.SafetyViolation` (naming the step, the pose and the limit) and the robot does not make it:
 - the EE target inside the `Workspace` inflated by `SafetyLimits.workspace_margin`, and above the
   table (`table_z` + `table_clearance`) when the table height is known;
-- reachable within the joint limits (`Reachability`: mink IK, chained from the current joints);
+- reachable within the joint limits (`Reachability`: mink IK, chained from the current joints; a
+  pose that `check_plan` already found reachable is not solved again at its step);
 - EE speed, angular speed and acceleration between consecutive servo targets under the limits;
 - a gripper change only inside the workspace, and not sooner than `min_gripper_interval_s` after the last.
 
@@ -115,6 +116,7 @@ class SafetyMonitor:
         self.violations: list[SafetyViolation] = []
         self.moved = False
         self._targets: list[np.ndarray] = []   # the last servo targets (at most 2), for speed and acceleration
+        self._reachable: set[bytes] = set()     # the poses (float64 bytes) check_trajectory found reachable
         self._step = 0                          # control periods commanded
         self._last_gripper_step: int | None = None
 
@@ -190,6 +192,7 @@ class SafetyMonitor:
             self._check_motion(previous, T, i, hz)
             if q is not None:
                 q = self._check_reach(T, q, step=i, chained=i > 0)
+                self._reachable.add(T.tobytes())
             previous = (previous + [T])[-2:]
         if gripper is not None:
             closed = np.asarray(gripper, np.float64) >= 0.5
@@ -231,7 +234,7 @@ class SafetyMonitor:
         T = self.check_pose(T_world_ee, step=self._step)
         previous = self._targets or [self.robot.ee_pose()]
         self._check_motion(previous, T, self._step, self.control_hz)
-        if self.reachability is not None:
+        if self.reachability is not None and T.tobytes() not in self._reachable:
             self._check_reach(T, self.robot.joint_positions(), self._step, chained=True)
         self.moved = True
         self.robot.servo(T)
