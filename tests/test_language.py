@@ -203,6 +203,21 @@ def test_a_command_naming_one_skills_objects_picks_it_among_near_twins() -> None
         m.match("wipe the window clean with the cloth")
 
 
+def test_a_skills_objects_include_those_its_demos_descriptions_name() -> None:
+    """Taught as "stir the teaspoon in the cup", stir spoon in cup is the skill a command naming the teaspoon
+    and the cup means; without the description the command names only pick up cup's objects, and is refused."""
+    skills = ["stir spoon in cup", "pick up cup", "place cup on plate"]
+    command = "give the cup a stir with the teaspoon"
+    with pytest.raises(UnknownSkillError) as info:
+        SkillMatcher(skills).match(command)
+    assert info.value.suggestions[0] != "stir spoon in cup"
+    taught = SkillMatcher(skills, descriptions={"stir spoon in cup": ["stir the teaspoon in the cup"]})
+    assert taught.match(command).skill == "stir spoon in cup"
+    assert taught._names_objects(" stir cup with teaspoon ", "stir spoon in cup")
+    assert taught._names_objects(" stir spoon in cup ", "stir spoon in cup")      # the name's words still do
+    assert not taught._names_objects(" stir teaspoon ", "stir spoon in cup")     # not every object
+
+
 def test_contradicts_opposite_words_and_relations() -> None:
     from mt3.retrieval.language import contradicts
 

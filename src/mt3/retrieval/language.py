@@ -258,17 +258,25 @@ class SkillMatcher:
         self.llm = llm
         self._by_norm: dict[str, str] = {}
         self._one_object: dict[str, tuple[str, str]] = {}   # skill -> (macro, its noun's normal form)
-        self._objects: dict[str, list[str]] = {}   # skill -> the object phrases its name parses to
+        # skill -> the object phrases its name parses to, then those of each of its descriptions that parses
+        # to as many (the teacher's own words: "stir the teaspoon in the cup" names stir spoon in cup's objects)
+        self._objects: dict[str, list[list[str]]] = {}
         for skill in self.skills:
             self._by_norm.setdefault(normalise(skill), skill)
             canon = try_parse(skill)
             if canon is not None:
-                self._objects[skill] = [normalise(o) for o in canon.objects]
+                self._objects[skill] = [[normalise(o) for o in canon.objects]]
                 self._by_norm.setdefault(canon.skill, skill)
                 noun = (nouns or {}).get(skill)
                 if noun and len(canon.objects) == 1:
                     self._one_object[skill] = (canon.macro, normalise(noun.replace("_", " ")))
-        self._all_objects = {o for objects in self._objects.values() for o in objects}
+        for skill, namings in self._objects.items():
+            for text in (descriptions or {}).get(skill, ()):
+                canon = try_parse(text)
+                words = [normalise(o) for o in canon.objects] if canon is not None else []
+                if len(words) == len(namings[0]) and words not in namings:
+                    namings.append(words)
+        self._all_objects = {o for namings in self._objects.values() for objects in namings for o in objects}
         said: dict[str, set[str]] = {}   # a demo's own command (and its parse) is an exact phrase of its skill
         for skill in self.skills:
             for text in (descriptions or {}).get(skill, ()):
@@ -310,15 +318,14 @@ class SkillMatcher:
 
     def _names_objects(self, text: str, skill: str) -> bool:
         """Whether `text` (a normalised command in spaces) names every object of `skill` (whole words:
-        "dinner plate" names "plate")."""
-        objects = self._objects.get(skill)
-        return bool(objects) and all(self._names(text, o) for o in objects)
+        "dinner plate" names "plate"), by its name's words or by one of its descriptions'."""
+        return any(all(self._names(text, o) for o in objects) for objects in self._objects.get(skill, []))
 
     def _names_another_object(self, text: str, skill: str) -> bool:
         """Whether `text` (a normalised command in spaces) names some known skill's object that is not one of
         `skill`'s in place of one of `skill`'s ("pick up the mug", with pick up mug untaught, is not pick up
         cup): False when it names every object of `skill`."""
-        mine = self._objects.get(skill, [])
+        mine = {o for objects in self._objects.get(skill, []) for o in objects}
         if mine and self._names_objects(text, skill):
             return False
         return any(self._names(text, o) for o in self._all_objects - set(mine) if not any(o in m.split() for m in mine))
