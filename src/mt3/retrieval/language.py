@@ -270,19 +270,17 @@ class SkillMatcher:
                 noun = (nouns or {}).get(skill)
                 if noun and len(canon.objects) == 1:
                     self._one_object[skill] = (canon.macro, normalise(noun.replace("_", " ")))
-        for skill, namings in self._objects.items():
-            for text in (descriptions or {}).get(skill, ()):
-                canon = try_parse(text)
-                words = [normalise(o) for o in canon.objects] if canon is not None else []
-                if len(words) == len(namings[0]) and words not in namings:
-                    namings.append(words)
-        self._all_objects = {o for namings in self._objects.values() for objects in namings for o in objects}
         said: dict[str, set[str]] = {}   # a demo's own command (and its parse) is an exact phrase of its skill
         for skill in self.skills:
+            namings = self._objects.get(skill)
             for text in (descriptions or {}).get(skill, ()):
                 canon = try_parse(text)
                 for form in {normalise(text), *([canon.skill] if canon else [])}:
                     said.setdefault(form, set()).add(skill)
+                words = [normalise(o) for o in canon.objects] if canon is not None else []
+                if namings and len(words) == len(namings[0]) and words not in namings:
+                    namings.append(words)
+        self._all_objects = {o for namings in self._objects.values() for objects in namings for o in objects}
         for form, owners in said.items():
             if len(owners) == 1 and form not in self._by_norm:   # a phrase two skills were taught with is no exact match
                 self._by_norm[form] = next(iter(owners))
